@@ -1,0 +1,1 @@
+# Google Benchmark kernels; whole-run benchmarks are scripts beside them.

@@ -1,0 +1,1 @@
+#include "crushdem/analysis/packing_analysis.hpp"

@@ -1,0 +1,11 @@
+add_executable(crushdem
+  main.cpp
+  apollonian_command.cpp
+  analyze_command.cpp
+  report_command.cpp
+  apollonian_count_command.cpp
+)
+target_compile_definitions(crushdem PRIVATE CRUSHDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                            CRUSHDEM_VERSION="${PROJECT_VERSION}")
+target_link_libraries(crushdem PRIVATE crushdem_packing crushdem_analysis crushdem_io crushdem_core
+                      crushdem_warnings CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)

@@ -1,0 +1,16 @@
+#pragma once
+// Each subcommand of `crushdem` lives in its own file and registers itself on
+// the top-level CLI11 app. The callback runs after all options are parsed and
+// validated, so bad input never starts work.
+namespace CLI {
+class App;
+}
+
+namespace crushdem::cli {
+
+void register_apollonian(CLI::App& app);  // apollonian_command.cpp
+void register_analyze(CLI::App& app);     // analyze_command.cpp
+void register_report(CLI::App& app);      // report_command.cpp
+void register_apollonian_count(CLI::App& app);  // apollonian_count_command.cpp
+
+}  // namespace crushdem::cli

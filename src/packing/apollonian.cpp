@@ -1,0 +1,1 @@
+// Apollonian generator: see include/crushdem/packing/apollonian.hpp

@@ -1,0 +1,1 @@
+// Streaming size-threshold counting: see include/crushdem/packing/apollonian_count.hpp

@@ -1,0 +1,16 @@
+include(GoogleTest)
+# crushdem_add_test(NAME SOURCES... LIBS lib...)
+function(crushdem_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} crushdem_warnings GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE CRUSHDEM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                            CRUSHDEM_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
+endfunction()
+
+add_subdirectory(core)
+add_subdirectory(io)
+add_subdirectory(analysis)
+add_subdirectory(packing)
+add_subdirectory(cli)

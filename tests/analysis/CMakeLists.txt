@@ -1,0 +1,1 @@
+crushdem_add_test(test_packing_analysis SOURCES test_packing_analysis.cpp LIBS crushdem_analysis)

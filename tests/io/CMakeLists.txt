@@ -1,0 +1,1 @@
+crushdem_add_test(test_io SOURCES test_atomic_file.cpp LIBS crushdem_io)
