@@ -1,6 +1,6 @@
 add_library(crushdem_packing STATIC
   apollonian.cpp
 )
-target_link_libraries(crushdem_packing PUBLIC crushdem_core crushdem_analysis
+target_link_libraries(crushdem_packing PUBLIC crushdem_core
                       PRIVATE crushdem_warnings OpenMP::OpenMP_CXX)
 target_sources(crushdem_packing PRIVATE apollonian_count.cpp)

@@ -339,7 +339,42 @@ public:
         observer(packing_, report);
       }
     }
+    packing_.complete_above_radius = completeness_radius();
     return std::move(packing_);
+  }
+
+  // Every sphere missing from the packing lies in an open void, and nothing in a
+  // void is bigger than its filling; so the packing holds every sphere larger
+  // than the largest filling still open.
+  [[nodiscard]] double completeness_radius() const {
+    if (settings_.schedule == ApollonianSchedule::min_radius) {
+      return settings_.min_radius;
+    }
+    double largest = 0;
+    if (settings_.schedule == ApollonianSchedule::word_length) {
+      for (const ConfigKey& config : configurations_) {
+        const auto& d = packing_.descartes;
+        for (int slot = 0; slot < 5; ++slot) {
+          std::array<std::uint32_t, 4> rest{};
+          int n = 0;
+          for (int other = 0; other < 5; ++other) {
+            if (other != slot) {
+              rest[n++] = config[other];
+            }
+          }
+          const DescartesSphere s =
+              reflect(d[rest[0]], d[rest[1]], d[rest[2]], d[rest[3]], d[config[slot]]);
+          if (s.k > 0 && centres_.find(packing_, s.x(), s.y(), s.z(), s.radius(), 1e-6) == 0) {
+            largest = std::max(largest, s.radius());
+          }
+        }
+      }
+      return largest;
+    }
+    for (const Void& v : open_voids_) {
+      largest = std::max(largest, filling(packing_, v).radius());
+    }
+    return largest;
   }
 
 private:

@@ -52,6 +52,9 @@ struct ApollonianPacking {
   std::vector<double> x, y, z, radius;   // [unit-sphere radii]
   std::vector<int> generation;           // 0 for the initial spheres
   std::vector<std::vector<std::uint32_t>> neighbours;  // sorted tangencies, enclosing sphere included
+  // The packing holds every sphere of the infinite packing with a radius above
+  // this (the largest filling of a void still open) [unit-sphere radii].
+  double complete_above_radius = 0;
   std::string stopped_by;  // "iterations", "word_length", "min_radius" (no void left) or "max_spheres"
 
   [[nodiscard]] std::size_t particle_count() const { return radius.size() - 1; }
