@@ -1,7 +1,10 @@
-# One static library per module; the engine modules will join here
-# (state/, contact/, boundary/, breakage/, engine/, experiment/).
+# One static library per module, in dependency order. Still to come:
+# breakage/, experiment/ (and boundary/ sources: plane walls are header-only).
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(state)
+add_subdirectory(contact)
+add_subdirectory(engine)
 add_subdirectory(analysis)
 add_subdirectory(packing)
 add_subdirectory(cli)

@@ -11,6 +11,8 @@ endfunction()
 
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(contact)
+add_subdirectory(engine)
 add_subdirectory(analysis)
 add_subdirectory(packing)
 add_subdirectory(cli)

@@ -1,0 +1,76 @@
+#pragma once
+// The contact store: the owner of contact history (STYLE.md point 5).
+//
+// Pair contacts live in flat arrays aligned with the broad phase's candidate
+// list (slots i < j). Each entry is keyed by the ordered pair of the spheres'
+// stable handles, so when the candidate list is rebuilt the tangential spring
+// of every pair that is still a candidate is carried over (a merge of two
+// sorted key lists), and a pair that left the list starts fresh when it comes
+// back. Lifecycle: created by the broad phase rebuild, refreshed by the force
+// kernel every step (history zeroed as soon as a pair separates), dropped at the
+// next rebuild when the pair is no longer a candidate, and dropped at once when
+// one of its spheres is removed (breakage).
+//
+// Forces are accumulated per thread (threads x 6 arrays of particle length) and
+// summed in a fixed order, so results are deterministic for a given thread count.
+#include <cstdint>
+#include <vector>
+
+#include "crushdem/boundary/plane_wall.hpp"
+#include "crushdem/contact/broad_phase.hpp"
+
+namespace crushdem::state {
+class ParticleStore;
+}
+
+namespace crushdem::contact {
+
+struct ForceAccumulator {
+  std::vector<double> fx, fy, fz, tx, ty, tz;  // [N], [N m] by slot
+  void resize_and_clear(std::size_t n);
+};
+
+struct PairContacts {
+  std::vector<std::uint32_t> i, j;      // slots, i < j
+  std::vector<std::uint64_t> key_i, key_j;  // handle keys (ParticleHandle::key)
+  std::vector<double> sx, sy, sz;       // tangential spring displacement [m]
+  // Evaluation stamp of the last force evaluation that found the pair in
+  // contact; the pair touches now iff contact_stamp == stamp. A spring is used
+  // only if the pair also touched at the evaluation before (stamp - 1).
+  std::vector<std::uint32_t> contact_stamp;
+  std::uint32_t stamp = 1;
+  std::vector<ForceAccumulator> per_thread;
+  std::vector<std::vector<std::uint32_t>> active;  // per thread: overlapping pairs this step
+
+  [[nodiscard]] std::size_t size() const { return i.size(); }
+  // Replaces the pair list with `candidates`, carrying history over by key.
+  void reset(const std::vector<CandidatePair>& candidates, const state::ParticleStore& particles);
+  [[nodiscard]] std::size_t touching_count() const;
+  [[nodiscard]] bool touching(std::size_t k) const { return contact_stamp[k] == stamp; }
+};
+
+// The walls as the kernel sees them.
+struct PlaneWallView {
+  const boundary::PlaneWall* walls = nullptr;
+  std::size_t count = 0;
+};
+
+// Sphere-wall contacts: candidate (sphere, wall) entries within the skin of a
+// wall, rebuilt with the pair list (walls that move count their displacement
+// towards the rebuild criterion), history carried over by (handle key, wall).
+struct WallContacts {
+  std::vector<boundary::PlaneWall> walls;
+  std::vector<std::uint32_t> slot;  // sphere slot of each entry, ascending
+  std::vector<std::uint32_t> wall;  // wall index of each entry
+  std::vector<std::uint64_t> key;   // sphere handle key
+  std::vector<double> sx, sy, sz;   // tangential spring [m]
+  std::vector<double> fx, fy, fz;   // force on the wall [N] (minus the force on the sphere)
+  std::vector<std::uint8_t> touching;
+
+  [[nodiscard]] std::size_t size() const { return slot.size(); }
+  // Rebuilds the entries: every (sphere, wall) whose gap is below `skin`.
+  void reset(const state::ParticleStore& particles, double skin);
+  [[nodiscard]] std::size_t touching_count() const;
+};
+
+}  // namespace crushdem::contact

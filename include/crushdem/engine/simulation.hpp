@@ -1,0 +1,126 @@
+#pragma once
+// The DEM simulation of spheres: state, contacts, walls, and the time step.
+//
+// Simulation::step() is the recipe of DESIGN.md section 1, one timed stage each:
+//   1. integrate_first_half   v += a dt/2 (damped), x += v dt, w += alpha dt/2
+//   2. broad_phase            rebuild the Verlet candidate list when a sphere has
+//                             moved more than skin/2 (history carried over)
+//   3. contact_forces         pair contact law: normal force, tangential spring
+//   4. boundary_forces        walls (same law)
+//   5. integrate_second_half  per-thread force sums, gravity, local damping,
+//                             v += a dt/2
+// Velocity Verlet as LIGGGHTS/LAMMPS `fix nve/sphere`, so the peers' benchmark
+// physics is reproduced step for step.
+//
+// Units: SI throughout.
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "crushdem/boundary/plane_wall.hpp"
+#include "crushdem/contact/broad_phase.hpp"
+#include "crushdem/contact/contact_law.hpp"
+#include "crushdem/contact/contact_store.hpp"
+#include "crushdem/core/vec3.hpp"
+#include "crushdem/state/particle_store.hpp"
+
+namespace crushdem::engine {
+
+struct TimestepSettings {
+  double timestep = 0;        // [s]; 0: safety_factor * critical timestep
+  double safety_factor = 0.2; // [-] fraction of the critical timestep, in (0, 1]
+  // Density scaling (PFC/YADE practice): the inertial mass of every body whose
+  // own critical step sqrt(m/k) is below timestep / safety_factor is raised to
+  // k (timestep / safety_factor)^2, so the step does not shrink with the
+  // smallest fragment; gravity and all reported masses stay real.
+  bool density_scaling = false;
+};
+
+struct SimulationSettings {
+  TimestepSettings time;
+  Vec3 gravity{0, 0, -9.81};    // [m/s^2]
+  double local_damping = 0;     // Cundall's non-viscous damping alpha [-], in [0, 1)
+  double neighbour_skin = 0;    // [m] Verlet skin; 0: a quarter of the smallest diameter
+  int threads = 1;              // OpenMP threads, >= 1
+  contact::ContactLawSettings contact;
+  std::vector<boundary::PlaneWall> walls;
+};
+
+enum class Stage { integrate_first_half, broad_phase, contact_forces, boundary_forces,
+                   integrate_second_half, count };
+const char* stage_name(Stage stage);
+
+struct StageTimes {
+  std::array<double, static_cast<int>(Stage::count)> seconds{};
+  [[nodiscard]] double total() const;
+};
+
+class Simulation {
+public:
+  // Validates the settings against the particles (throws InputError naming the
+  // setting) and computes the timestep. `source` names the config for messages.
+  Simulation(const SimulationSettings& settings, state::ParticleStore particles,
+             const std::string& source = "settings");
+  ~Simulation();
+  Simulation(Simulation&&) noexcept;
+  Simulation& operator=(Simulation&&) noexcept;
+
+  void step();
+  void run(std::uint64_t steps);
+
+  [[nodiscard]] double time() const { return time_; }
+  [[nodiscard]] std::uint64_t step_count() const { return step_; }
+  [[nodiscard]] double timestep() const { return dt_; }
+  [[nodiscard]] double critical_timestep() const { return critical_dt_; }
+  [[nodiscard]] const SimulationSettings& settings() const { return settings_; }
+  [[nodiscard]] const state::ParticleStore& particles() const { return particles_; }
+  [[nodiscard]] state::ParticleStore& particles() { return particles_; }
+  [[nodiscard]] const contact::PairContacts& pair_contacts() const { return pairs_; }
+  [[nodiscard]] const contact::WallContacts& wall_contacts() const { return walls_; }
+  [[nodiscard]] const contact::BroadPhase& broad_phase() const { return *broad_phase_; }
+  [[nodiscard]] const StageTimes& stage_times() const { return times_; }
+
+  // Diagnostics (computed on demand, real masses).
+  [[nodiscard]] double kinetic_energy() const;             // translational + rotational [J]
+  [[nodiscard]] double translational_kinetic_energy() const;  // [J]
+  [[nodiscard]] Vec3 wall_force(std::size_t wall) const;  // force of the spheres on the wall [N]
+  [[nodiscard]] std::size_t wall_contact_count() const;
+  [[nodiscard]] std::size_t contact_count() const { return pairs_.touching_count(); }
+
+  // Checkpoint support: the complete dynamic state, so that a restart
+  // continues bit for bit (the candidate list is rebuilt at a checkpoint in
+  // both the uninterrupted and the restarted run; see docs/checkpoints.md).
+  void force_rebuild_next_step() { force_rebuild_ = true; }
+  void restore_clock(double time, std::uint64_t step) {
+    time_ = time;
+    step_ = step;
+  }
+  contact::PairContacts& mutable_pair_contacts() { return pairs_; }
+  contact::WallContacts& mutable_wall_contacts() { return walls_; }
+
+private:
+  void update_neighbours();
+  void kick_drift_and_clear(double half_dt);
+  void finish_forces_and_kick(double half_dt);
+  void apply_density_scaling();
+
+  SimulationSettings settings_;
+  state::ParticleStore particles_;
+  std::unique_ptr<contact::ContactKernel> kernel_;
+  std::unique_ptr<contact::BroadPhase> broad_phase_;
+  contact::PairContacts pairs_;
+  contact::WallContacts walls_;
+  std::vector<double> wall_shift_;  // wall displacement since the last rebuild [m]
+  double dt_ = 0;
+  double critical_dt_ = 0;
+  double time_ = 0;
+  std::uint64_t step_ = 0;
+  bool forces_valid_ = false;
+  bool force_rebuild_ = true;
+  StageTimes times_;
+};
+
+}  // namespace crushdem::engine

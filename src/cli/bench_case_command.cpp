@@ -1,0 +1,187 @@
+// `crushdem bench-case CASE_DIR`: run a case of ../shared/bench/peers/ (the peer
+// engines' benchmark format, case.json + spheres.csv) with the same physics and
+// print the same one-line JSON as the peer drivers (a stable interface: the
+// comparison scripts call it). Only the stepping loop is timed.
+#include <fmt/format.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "commands.hpp"
+#include "crushdem/core/error.hpp"
+#include "crushdem/engine/simulation.hpp"
+#include "crushdem/io/atomic_file.hpp"
+#include "crushdem/io/csv.hpp"
+
+namespace crushdem::cli {
+
+namespace {
+
+struct BenchCaseOptions {
+  std::string case_dir;
+  int threads = 1;
+  long long steps = -1;  // -1: the case's steps
+  std::string final_csv;
+};
+
+double number(const nlohmann::json& j, const char* key, const std::string& source) {
+  if (!j.contains(key) || !j[key].is_number()) {
+    throw InputError(source, key, j.contains(key) ? j[key].dump() : "(missing)", "a number");
+  }
+  return j[key].get<double>();
+}
+
+Vec3 vector3(const nlohmann::json& j, const std::string& source, const std::string& key) {
+  if (!j.is_array() || j.size() != 3) {
+    throw InputError(source, key, j.dump(), "an array of 3 numbers");
+  }
+  return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
+}
+
+void run(const BenchCaseOptions& o) {
+  const auto process_start = std::chrono::steady_clock::now();
+  const std::filesystem::path dir = o.case_dir;
+  const std::filesystem::path case_file = dir / "case.json";
+  std::ifstream in(case_file);
+  if (!in) {
+    throw InputError("command line", "CASE_DIR", o.case_dir,
+                     "a directory holding case.json and spheres.csv (../shared/bench/peers/cases/)");
+  }
+  nlohmann::json c;
+  try {
+    c = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(case_file.string() + ": not valid JSON (" + e.what() + ")");
+  }
+  const std::string src = case_file.string();
+  if (o.threads < 1 || o.threads > 256) {
+    throw InputError("command line", "--threads", std::to_string(o.threads), "1 to 256");
+  }
+  const auto& contact = c.at("contact");
+  engine::SimulationSettings s;
+  s.contact.law = "linear";
+  s.contact.normal_stiffness = number(contact, "kn", src);
+  s.contact.tangential_stiffness = number(contact, "kt", src);
+  s.contact.normal_damping = number(contact, "cn", src);
+  s.contact.friction = number(contact, "mu", src);
+  if (number(contact, "ct", src) != 0) {
+    throw InputError(src, "contact.ct", contact["ct"].dump(), "0 (no tangential damping)");
+  }
+  s.gravity = vector3(c.at("gravity"), src, "gravity");
+  s.time.timestep = number(c, "dt", src);
+  s.neighbour_skin = number(c, "neighbor_skin", src);
+  s.threads = o.threads;
+  int w = 0;
+  for (const auto& wall : c.at("walls")) {
+    s.walls.push_back({fmt::format("wall{}", w++), vector3(wall.at("point"), src, "walls.point"),
+                       vector3(wall.at("normal"), src, "walls.normal"), {}});
+  }
+  const double density = number(c, "density", src);
+  const auto steps = o.steps >= 0 ? static_cast<std::uint64_t>(o.steps)
+                                  : static_cast<std::uint64_t>(number(c, "steps", src));
+
+  const auto table = io::read_csv(dir / "spheres.csv", {{"x"}, {"y"}, {"z"}, {"r", io::CsvValue::positive}});
+  state::ParticleStore particles;
+  const auto& x = table.column("x");
+  const auto& y = table.column("y");
+  const auto& z = table.column("z");
+  const auto& r = table.column("r");
+  for (std::size_t i = 0; i < table.rows(); ++i) {
+    particles.add({.x = x[i], .y = y[i], .z = z[i], .radius = r[i], .density = density});
+  }
+  engine::Simulation sim(s, std::move(particles), src);
+
+  const auto loop_start = std::chrono::steady_clock::now();
+  sim.run(steps);
+  const double loop_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - loop_start).count();
+
+  const auto& p = sim.particles();
+  double max_speed = 0;
+  double max_z = -HUGE_VAL;
+  double mean_z = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    max_speed = std::max(max_speed, std::hypot(p.vx[i], p.vy[i], p.vz[i]));
+    max_z = std::max(max_z, p.z[i]);
+    mean_z += p.z[i] / static_cast<double>(p.size());
+  }
+  // Deepest overlap of the final state (pairs and walls), relative to d_min.
+  double max_overlap = 0;
+  const auto& pairs = sim.pair_contacts();
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    const auto a = pairs.i[k];
+    const auto b = pairs.j[k];
+    const double d = std::hypot(p.x[b] - p.x[a], p.y[b] - p.y[a], p.z[b] - p.z[a]);
+    max_overlap = std::max(max_overlap, p.radius[a] + p.radius[b] - d);
+  }
+  for (const auto& wall : s.walls) {
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const double dist = dot(Vec3{p.x[i], p.y[i], p.z[i]} - wall.point, wall.normal);
+      max_overlap = std::max(max_overlap, p.radius[i] - dist);
+    }
+  }
+  const double d_min = number(c, "d_min", src);
+  if (!o.final_csv.empty()) {
+    io::write_file_atomically(o.final_csv, [&](std::ostream& out) {
+      out << "x,y,z,r,vx,vy,vz\n";
+      for (std::size_t i = 0; i < p.size(); ++i) {
+        out << fmt::format("{:.15e},{:.15e},{:.15e},{:.15e},{:.15e},{:.15e},{:.15e}\n", p.x[i],
+                           p.y[i], p.z[i], p.radius[i], p.vx[i], p.vy[i], p.vz[i]);
+      }
+    });
+  }
+  const double process_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - process_start).count();
+  nlohmann::json stages;
+  for (int k = 0; k < static_cast<int>(engine::Stage::count); ++k) {
+    stages[engine::stage_name(static_cast<engine::Stage>(k))] = sim.stage_times().seconds[k];
+  }
+  const nlohmann::json out = {
+      {"engine", "crushdem"},
+      {"case", dir.filename().empty() ? dir.parent_path().filename().string() : dir.filename().string()},
+      {"n", p.size()},
+      {"steps", steps},
+      {"dt", sim.timestep()},
+      {"threads", o.threads},
+      {"wall_s", loop_s},
+      {"process_s", process_s},
+      {"particle_steps_per_s", static_cast<double>(p.size()) * static_cast<double>(steps) / loop_s},
+      {"contacts_end", sim.contact_count()},
+      {"wall_contacts_end", sim.wall_contact_count()},
+      {"max_overlap_rel_dmin", max_overlap / d_min},
+      {"kinetic_energy_end", sim.translational_kinetic_energy()},
+      {"max_speed_end", max_speed},
+      {"max_z_end", max_z},
+      {"mean_z_end", mean_z},
+      {"floor_force_end", -sim.wall_force(0).z},
+      {"neighbour_builds", sim.broad_phase().builds()},
+      {"candidate_pairs", sim.pair_contacts().size()},
+      {"stage_s", stages},
+  };
+  std::cout << out.dump() << std::endl;
+}
+
+}  // namespace
+
+void register_bench_case(CLI::App& app) {
+  auto options = std::make_shared<BenchCaseOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "bench-case",
+      "Run a peer benchmark case (../shared/bench/peers/cases/NAME: case.json + spheres.csv)\n"
+      "with the case's physics (linear spring-dashpot, absolute damping, tangential spring\n"
+      "with Coulomb limit, planar walls, fixed dt) and print one line of JSON with the same\n"
+      "keys as the peer drivers (particle_steps_per_s, contacts_end, mean_z_end, ...).");
+  cmd->add_option("CASE_DIR", options->case_dir, "Case directory")->required();
+  cmd->add_option("--threads", options->threads, "OpenMP threads (default 1, as the peers)");
+  cmd->add_option("--steps", options->steps, "Override the case's number of steps");
+  cmd->add_option("--final", options->final_csv,
+                  "Write the final state as CSV x,y,z,r,vx,vy,vz (for the peers' analyze.py)");
+  cmd->callback([options] { run(*options); });
+}
+
+}  // namespace crushdem::cli

@@ -1,0 +1,256 @@
+#pragma once
+// The force kernel shared by all contact laws (private to src/contact/).
+//
+// A law is a small struct with
+//     NormalResponse normal(const ContactState&) const;   // F_n >= 0 and k_t
+//     double friction;                                    // mu
+// and the kernel does the geometry, the tangential spring and the torques:
+//
+//   n      unit normal from sphere i to sphere j (wall: from the sphere into the wall)
+//   delta  overlap r_i + r_j - |x_j - x_i|   (wall: r - distance to the plane)
+//   v_c    relative velocity of i's contact point with respect to j's:
+//          (v_i - v_j) + (r_i w_i + r_j w_j) x n   (LAMMPS/LIGGGHTS convention:
+//          lever arms are the radii, not the radii less half the overlap)
+//   v_n    approach speed v_c . n (> 0 closing);  v_t = v_c - v_n n
+//   xi     tangential spring, first rotated into the current tangent plane
+//          (projected, then rescaled to its old length: a rotation), then
+//          xi += v_t dt;  F_t = -k_t xi;  if |F_t| > mu F_n: F_t scaled to
+//          mu F_n and xi = -F_t / k_t (Coulomb slip).
+//   force on i: F = -F_n n + F_t; on j: -F.
+//   torques: tau_i = r_i n x F_t, tau_j = r_j n x F_t.
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <span>
+#include <string>
+
+#include "crushdem/contact/contact_law.hpp"
+#include "crushdem/contact/contact_store.hpp"
+#include "crushdem/core/vec3.hpp"
+#include "crushdem/state/particle_store.hpp"
+
+namespace crushdem::contact::detail {
+
+struct ContactState {
+  double overlap;         // [m] > 0
+  double approach_speed;  // [m/s]
+  double radius_i;        // [m]
+  double radius_j;        // [m]; infinity for a wall
+  double mass_i;          // [kg] real mass
+  double mass_j;          // [kg]; infinity for a wall
+};
+
+struct NormalResponse {
+  double normal_force;          // [N] >= 0
+  double tangential_stiffness;  // [N/m]
+};
+
+// Tangential spring update and Coulomb limit; returns F_t on sphere i.
+inline Vec3 tangential_force(double& sx, double& sy, double& sz, const Vec3& n, const Vec3& vt,
+                             double kt, double max_force, double dt) {
+  Vec3 xi{sx, sy, sz};
+  const double old2 = dot(xi, xi);
+  if (old2 > 0) {
+    // Rotate into the new tangent plane: remove the normal part, restore the
+    // length. The normal part is a rotation of the contact plane in one step
+    // (angle theta ~ 1e-6), so sqrt(old2 / new2) = 1 + dn^2 / (2 old2) + O(theta^4).
+    const double dn = dot(xi, n);
+    xi -= dn * n;
+    xi *= 1.0 + 0.5 * dn * dn / old2;
+  }
+  xi += vt * dt;
+  Vec3 ft = -kt * xi;
+  const double ft2 = dot(ft, ft);
+  if (ft2 > max_force * max_force) {
+    ft *= max_force / std::sqrt(ft2);
+    xi = ft * (-1.0 / kt);
+  }
+  sx = xi.x;
+  sy = xi.y;
+  sz = xi.z;
+  return ft;
+}
+
+// Pair forces. Thread 0 accumulates straight into the particles' force and
+// torque arrays (which the caller has zeroed); thread t > 0 into
+// pairs.per_thread[t] (zeroed by the caller after use).
+//
+// Two passes per thread over its static share of the candidates: pass 1 only
+// reads positions and appends the overlapping candidates (branch-free); pass 2
+// evaluates the law on those. A pair's spring is valid only if the pair was in
+// contact at the previous evaluation (its stamp), so a separation needs no write.
+template <class Law>
+void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, double dt,
+                 int threads) {
+  const std::size_t n_particles = p.size();
+  const auto n_pairs = static_cast<std::int64_t>(pairs.size());
+  if (static_cast<int>(pairs.per_thread.size()) != threads) {
+    pairs.per_thread.resize(static_cast<std::size_t>(threads));
+    pairs.active.resize(static_cast<std::size_t>(threads));
+  }
+  const std::uint32_t previous = pairs.stamp;
+  const std::uint32_t current = ++pairs.stamp;
+#pragma omp parallel num_threads(threads)
+  {
+    const int t = omp_get_thread_num();
+    ForceAccumulator& acc = pairs.per_thread[static_cast<std::size_t>(t)];
+    if (t > 0 && acc.fx.size() != n_particles) {
+      acc.resize_and_clear(n_particles);
+    }
+    // Raw pointers in locals, so that no store can make the compiler reload them.
+    double* __restrict fx = t == 0 ? p.fx.data() : acc.fx.data();
+    double* __restrict fy = t == 0 ? p.fy.data() : acc.fy.data();
+    double* __restrict fz = t == 0 ? p.fz.data() : acc.fz.data();
+    double* __restrict tx = t == 0 ? p.tx.data() : acc.tx.data();
+    double* __restrict ty = t == 0 ? p.ty.data() : acc.ty.data();
+    double* __restrict tz = t == 0 ? p.tz.data() : acc.tz.data();
+    const std::uint32_t* __restrict pi = pairs.i.data();
+    const std::uint32_t* __restrict pj = pairs.j.data();
+    const double* __restrict x = p.x.data();
+    const double* __restrict y = p.y.data();
+    const double* __restrict z = p.z.data();
+    const double* __restrict vx = p.vx.data();
+    const double* __restrict vy = p.vy.data();
+    const double* __restrict vz = p.vz.data();
+    const double* __restrict wx = p.wx.data();
+    const double* __restrict wy = p.wy.data();
+    const double* __restrict wz = p.wz.data();
+    const double* __restrict rad = p.radius.data();
+    const double* __restrict mass = p.mass.data();
+    double* __restrict sx = pairs.sx.data();
+    double* __restrict sy = pairs.sy.data();
+    double* __restrict sz = pairs.sz.data();
+    std::uint32_t* __restrict stamp = pairs.contact_stamp.data();
+
+    std::vector<std::uint32_t>& active_list = pairs.active[static_cast<std::size_t>(t)];
+    if (active_list.size() < static_cast<std::size_t>(n_pairs) + 1) {
+      active_list.resize(static_cast<std::size_t>(n_pairs) + 1);
+    }
+    std::uint32_t* __restrict active = active_list.data();
+    std::size_t active_count = 0;
+#pragma omp for schedule(static) nowait
+    for (std::int64_t k = 0; k < n_pairs; ++k) {
+      const std::uint32_t a = pi[k];
+      const std::uint32_t b = pj[k];
+      const double dx = x[b] - x[a];
+      const double dy = y[b] - y[a];
+      const double dz = z[b] - z[a];
+      const double rsum = rad[a] + rad[b];
+      active[active_count] = static_cast<std::uint32_t>(k);
+      active_count += dx * dx + dy * dy + dz * dz < rsum * rsum ? 1 : 0;
+    }
+    for (std::size_t m = 0; m < active_count; ++m) {
+      const std::uint32_t k = active[m];
+      const std::uint32_t a = pi[k];
+      const std::uint32_t b = pj[k];
+      const double dx = x[b] - x[a];
+      const double dy = y[b] - y[a];
+      const double dz = z[b] - z[a];
+      const double ra = rad[a];
+      const double rb = rad[b];
+      const double d2 = dx * dx + dy * dy + dz * dz;
+      const double inv_d = 1.0 / std::sqrt(d2);
+      const double d = d2 * inv_d;
+      const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
+      const Vec3 w_lever{ra * wx[a] + rb * wx[b], ra * wy[a] + rb * wy[b],
+                         ra * wz[a] + rb * wz[b]};
+      const Vec3 vc = Vec3{vx[a] - vx[b], vy[a] - vy[b], vz[a] - vz[b]} + cross(w_lever, n);
+      const double vn = dot(vc, n);
+      const Vec3 vt = vc - vn * n;
+      const NormalResponse r = law.normal(ContactState{ra + rb - d, vn, ra, rb, mass[a], mass[b]});
+      if (stamp[k] != previous) {  // a new contact: its spring starts at zero
+        sx[k] = sy[k] = sz[k] = 0;
+      }
+      stamp[k] = current;
+      const Vec3 ft = tangential_force(sx[k], sy[k], sz[k], n, vt, r.tangential_stiffness,
+                                       law.friction * r.normal_force, dt);
+      const Vec3 f = ft - r.normal_force * n;
+      const Vec3 c = cross(n, ft);
+      fx[a] += f.x;
+      fy[a] += f.y;
+      fz[a] += f.z;
+      fx[b] -= f.x;
+      fy[b] -= f.y;
+      fz[b] -= f.z;
+      tx[a] += ra * c.x;
+      ty[a] += ra * c.y;
+      tz[a] += ra * c.z;
+      tx[b] += rb * c.x;
+      ty[b] += rb * c.y;
+      tz[b] += rb * c.z;
+    }
+  }
+}
+
+// Walls: the candidate entries are few (spheres within the skin of a wall) and
+// a sphere can touch two walls in a corner, so this loop is serial.
+template <class Law>
+void wall_forces(const Law& law, state::ParticleStore& p, WallContacts& w, double dt) {
+  const std::size_t entries = w.size();
+  for (std::size_t e = 0; e < entries; ++e) {
+    const std::uint32_t s = w.slot[e];
+    const auto& wall = w.walls[w.wall[e]];
+    const double r = p.radius[s];
+    const Vec3 x{p.x[s], p.y[s], p.z[s]};
+    const double distance = dot(x - wall.point, wall.normal);
+    if (distance >= r) {
+      if (w.touching[e] != 0) {
+        w.touching[e] = 0;
+        w.sx[e] = w.sy[e] = w.sz[e] = 0;
+        w.fx[e] = w.fy[e] = w.fz[e] = 0;
+      }
+      continue;
+    }
+    const Vec3 normal = -wall.normal;  // from the sphere into the wall
+    const Vec3 vc = Vec3{p.vx[s], p.vy[s], p.vz[s]} - wall.velocity +
+                    cross(Vec3{r * p.wx[s], r * p.wy[s], r * p.wz[s]}, normal);
+    const double vn = dot(vc, normal);
+    const Vec3 vt = vc - vn * normal;
+    const NormalResponse resp =
+        law.normal(ContactState{r - distance, vn, r, HUGE_VAL, p.mass[s], HUGE_VAL});
+    w.touching[e] = 1;
+    const Vec3 ft = tangential_force(w.sx[e], w.sy[e], w.sz[e], normal, vt,
+                                     resp.tangential_stiffness, law.friction * resp.normal_force,
+                                     dt);
+    const Vec3 f = ft - resp.normal_force * normal;
+    const Vec3 c = cross(normal, ft);
+    p.fx[s] += f.x;
+    p.fy[s] += f.y;
+    p.fz[s] += f.z;
+    p.tx[s] += r * c.x;
+    p.ty[s] += r * c.y;
+    p.tz[s] += r * c.z;
+    w.fx[e] = -f.x;
+    w.fy[e] = -f.y;
+    w.fz[e] = -f.z;
+  }
+}
+
+template <class Law>
+class KernelFor final : public ContactKernel {
+public:
+  explicit KernelFor(const ContactLawSettings& settings) : settings_(settings), law_(settings) {}
+  void pair_forces(state::ParticleStore& particles, PairContacts& pairs, double dt,
+                   int threads) const override {
+    detail::pair_forces(law_, particles, pairs, dt, threads);
+  }
+  void wall_forces(state::ParticleStore& particles, WallContacts& walls,
+                   double dt) const override {
+    detail::wall_forces(law_, particles, walls, dt);
+  }
+  [[nodiscard]] double max_stiffness(double radius, double mass) const override {
+    return law_.max_stiffness(radius, mass);
+  }
+  [[nodiscard]] double critical_timestep(double radius, double mass,
+                                         double density) const override {
+    return law_.critical_timestep(radius, mass, density);
+  }
+  [[nodiscard]] const ContactLawSettings& settings() const override { return settings_; }
+
+private:
+  ContactLawSettings settings_;
+  Law law_;
+};
+
+}  // namespace crushdem::contact::detail

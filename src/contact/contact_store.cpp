@@ -1,0 +1,130 @@
+#include "crushdem/contact/contact_store.hpp"
+
+#include <algorithm>
+#include <tuple>
+
+#include "crushdem/core/vec3.hpp"
+#include "crushdem/state/particle_store.hpp"
+
+namespace crushdem::contact {
+
+void ForceAccumulator::resize_and_clear(std::size_t n) {
+  for (auto* v : {&fx, &fy, &fz, &tx, &ty, &tz}) {
+    v->assign(n, 0.0);
+  }
+}
+
+void PairContacts::reset(const std::vector<CandidatePair>& candidates,
+                         const state::ParticleStore& particles) {
+  // History of the current contacts, by canonical key (smaller handle key first).
+  struct Kept {
+    std::uint64_t lo, hi;
+    double sx, sy, sz;
+    bool flipped;  // stored with i = hi
+  };
+  std::vector<Kept> kept;
+  for (std::size_t k = 0; k < size(); ++k) {
+    if (touching(k)) {
+      const bool flip = key_i[k] > key_j[k];
+      kept.push_back({flip ? key_j[k] : key_i[k], flip ? key_i[k] : key_j[k], sx[k], sy[k], sz[k],
+                      flip});
+    }
+  }
+  std::sort(kept.begin(), kept.end(), [](const Kept& a, const Kept& b) {
+    return std::tie(a.lo, a.hi) < std::tie(b.lo, b.hi);
+  });
+  const std::size_t n = candidates.size();
+  i.resize(n);
+  j.resize(n);
+  key_i.resize(n);
+  key_j.resize(n);
+  sx.assign(n, 0.0);
+  sy.assign(n, 0.0);
+  sz.assign(n, 0.0);
+  // A fresh stamp epoch: kept contacts are marked as touching at the current
+  // stamp, everything else as never.
+  stamp += 2;
+  contact_stamp.assign(n, 0);
+  for (std::size_t k = 0; k < n; ++k) {
+    i[k] = candidates[k].i;
+    j[k] = candidates[k].j;
+    key_i[k] = particles.handle[i[k]].key();
+    key_j[k] = particles.handle[j[k]].key();
+    if (kept.empty()) {
+      continue;
+    }
+    const bool flip = key_i[k] > key_j[k];
+    const std::uint64_t lo = flip ? key_j[k] : key_i[k];
+    const std::uint64_t hi = flip ? key_i[k] : key_j[k];
+    const auto it = std::lower_bound(kept.begin(), kept.end(), std::make_pair(lo, hi),
+                                     [](const Kept& a, const std::pair<std::uint64_t, std::uint64_t>& b) {
+                                       return std::tie(a.lo, a.hi) < std::tie(b.first, b.second);
+                                     });
+    if (it != kept.end() && it->lo == lo && it->hi == hi) {
+      // The spring is stored for the force on sphere i; keep its sign consistent.
+      const double sign = it->flipped == flip ? 1.0 : -1.0;
+      sx[k] = sign * it->sx;
+      sy[k] = sign * it->sy;
+      sz[k] = sign * it->sz;
+      contact_stamp[k] = stamp;
+    }
+  }
+}
+
+std::size_t PairContacts::touching_count() const {
+  return static_cast<std::size_t>(std::count(contact_stamp.begin(), contact_stamp.end(), stamp));
+}
+
+void WallContacts::reset(const state::ParticleStore& particles, double skin) {
+  struct Kept {
+    std::uint64_t key;
+    std::uint32_t wall;
+    double sx, sy, sz;
+  };
+  std::vector<Kept> kept;
+  for (std::size_t e = 0; e < size(); ++e) {
+    if (touching[e] != 0) {
+      kept.push_back({key[e], wall[e], sx[e], sy[e], sz[e]});
+    }
+  }
+  std::sort(kept.begin(), kept.end(), [](const Kept& a, const Kept& b) {
+    return std::tie(a.key, a.wall) < std::tie(b.key, b.wall);
+  });
+  slot.clear();
+  wall.clear();
+  key.clear();
+  for (std::uint32_t s = 0; s < particles.size(); ++s) {
+    const Vec3 c{particles.x[s], particles.y[s], particles.z[s]};
+    for (std::uint32_t w = 0; w < walls.size(); ++w) {
+      if (dot(c - walls[w].point, walls[w].normal) < particles.radius[s] + skin) {
+        slot.push_back(s);
+        wall.push_back(w);
+        key.push_back(particles.handle[s].key());
+      }
+    }
+  }
+  const std::size_t n = slot.size();
+  for (auto* v : {&sx, &sy, &sz, &fx, &fy, &fz}) {
+    v->assign(n, 0.0);
+  }
+  touching.assign(n, 0);
+  for (std::size_t e = 0; e < n && !kept.empty(); ++e) {
+    const auto it = std::lower_bound(
+        kept.begin(), kept.end(), std::make_pair(key[e], wall[e]),
+        [](const Kept& a, const std::pair<std::uint64_t, std::uint32_t>& b) {
+          return std::tie(a.key, a.wall) < std::tie(b.first, b.second);
+        });
+    if (it != kept.end() && it->key == key[e] && it->wall == wall[e]) {
+      sx[e] = it->sx;
+      sy[e] = it->sy;
+      sz[e] = it->sz;
+      touching[e] = 1;
+    }
+  }
+}
+
+std::size_t WallContacts::touching_count() const {
+  return static_cast<std::size_t>(std::count(touching.begin(), touching.end(), 1));
+}
+
+}  // namespace crushdem::contact

@@ -1,0 +1,77 @@
+// The linear contact law (PFC "linear"; LIGGGHTS hooke/stiffness with absolute
+// damping; LAMMPS granular hooke + linear_history). See contact_law.hpp.
+#include <cmath>
+#include <numbers>
+
+#include "../contact_kernel.hpp"
+#include "laws.hpp"
+
+namespace crushdem::contact::laws {
+
+namespace {
+
+struct LinearLaw {
+  explicit LinearLaw(const ContactLawSettings& s)
+      : friction(s.friction),
+        fixed_kn(s.normal_stiffness),
+        modulus(s.effective_modulus),
+        fixed_kt(s.tangential_stiffness),
+        stiffness_ratio(s.stiffness_ratio),
+        absolute_damping(s.normal_damping),
+        restitution(s.restitution) {
+    if (restitution > 0 && restitution < 1) {
+      const double l = std::log(restitution);
+      zeta = -l / std::sqrt(std::numbers::pi * std::numbers::pi + l * l);
+    }
+  }
+
+  // k_n of a pair (wall: radius_j infinite).
+  [[nodiscard]] double normal_stiffness(double ri, double rj) const {
+    if (fixed_kn > 0) {
+      return fixed_kn;
+    }
+    // PFC deformability: k_n = A E* / L, A = pi r_min^2, L = r_i + r_j (wall: L = r_i).
+    const double rmin = std::min(ri, rj);
+    const double length = std::isinf(rj) ? ri : ri + rj;
+    return std::numbers::pi * rmin * rmin * modulus / length;
+  }
+
+  [[nodiscard]] detail::NormalResponse normal(const detail::ContactState& c) const {
+    const double kn = normal_stiffness(c.radius_i, c.radius_j);
+    const double kt = fixed_kt > 0 ? fixed_kt : kn / stiffness_ratio;
+    double cn = absolute_damping;
+    if (zeta > 0) {
+      const double m_eff = std::isinf(c.mass_j) ? c.mass_i : c.mass_i * c.mass_j / (c.mass_i + c.mass_j);
+      cn = 2 * zeta * std::sqrt(m_eff * kn);
+    }
+    const double fn = kn * c.overlap + cn * c.approach_speed;
+    return {fn > 0 ? fn : 0.0, kt};
+  }
+
+  [[nodiscard]] double max_stiffness(double radius, double /*mass*/) const {
+    // The stiffest contact of a sphere: with a wall (modulus mode) or any pair (fixed).
+    const double kn = std::max(normal_stiffness(radius, HUGE_VAL), normal_stiffness(radius, radius));
+    const double kt = fixed_kt > 0 ? fixed_kt : kn / stiffness_ratio;
+    return std::max(kn, kt);
+  }
+  [[nodiscard]] double critical_timestep(double radius, double mass, double /*density*/) const {
+    return std::sqrt(mass / max_stiffness(radius, mass));
+  }
+
+  double friction;
+  double fixed_kn;
+  double modulus;
+  double fixed_kt;
+  double stiffness_ratio;
+  double absolute_damping;
+  double restitution;
+  double zeta = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<ContactKernel> make_linear(const ContactLawSettings& settings) {
+  return std::make_unique<detail::KernelFor<LinearLaw>>(settings);
+}
+
+}  // namespace crushdem::contact::laws

@@ -1,0 +1,316 @@
+#include "crushdem/engine/simulation.hpp"
+
+#include <fmt/format.h>
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "crushdem/core/error.hpp"
+
+namespace crushdem::engine {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Runs `work` and adds its duration to the stage's timer.
+template <class Work>
+void timed(StageTimes& times, Stage stage, Work&& work) {
+  const auto start = Clock::now();
+  work();
+  times.seconds[static_cast<int>(stage)] +=
+      std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// Cundall's local non-viscous damping: each component of the force is reduced
+// by alpha |F| in the direction opposing the velocity (PFC, alpha = 0.7 default
+// for quasi-static runs; Cundall 1987).
+inline double damped(double force, double velocity, double alpha) {
+  if (velocity > 0) {
+    return force - alpha * std::abs(force);
+  }
+  if (velocity < 0) {
+    return force + alpha * std::abs(force);
+  }
+  return force;
+}
+
+void check_finite(bool ok, const std::string& source, const std::string& key, double value,
+                  const std::string& allowed) {
+  if (!ok) {
+    throw InputError(source, key, fmt::format("{}", value), allowed);
+  }
+}
+
+}  // namespace
+
+const char* stage_name(Stage stage) {
+  switch (stage) {
+    case Stage::integrate_first_half:
+      return "integrate_first_half";
+    case Stage::broad_phase:
+      return "broad_phase";
+    case Stage::contact_forces:
+      return "contact_forces";
+    case Stage::boundary_forces:
+      return "boundary_forces";
+    case Stage::integrate_second_half:
+      return "integrate_second_half";
+    case Stage::count:
+      break;
+  }
+  return "?";
+}
+
+double StageTimes::total() const {
+  double sum = 0;
+  for (double s : seconds) {
+    sum += s;
+  }
+  return sum;
+}
+
+Simulation::Simulation(const SimulationSettings& settings, state::ParticleStore particles,
+                       const std::string& source)
+    : settings_(settings), particles_(std::move(particles)) {
+  const auto& s = settings_;
+  contact::validate_contact_law(s.contact, source);
+  check_finite(s.threads >= 1 && s.threads <= 256, source, "simulation.threads", s.threads,
+               "1 to 256");
+  check_finite(s.local_damping >= 0 && s.local_damping < 1, source, "simulation.local_damping",
+               s.local_damping, "alpha in [0, 1)");
+  check_finite(s.neighbour_skin >= 0 && std::isfinite(s.neighbour_skin), source,
+               "simulation.neighbour_skin", s.neighbour_skin, "a length >= 0 [m]");
+  check_finite(s.time.safety_factor > 0 && s.time.safety_factor <= 1, source,
+               "simulation.safety_factor", s.time.safety_factor, "a fraction in (0, 1]");
+  check_finite(s.time.timestep >= 0 && std::isfinite(s.time.timestep), source,
+               "simulation.timestep", s.time.timestep, "a time step >= 0 [s] (0: automatic)");
+  for (double g : {s.gravity.x, s.gravity.y, s.gravity.z}) {
+    check_finite(std::isfinite(g), source, "simulation.gravity", g, "finite components [m/s^2]");
+  }
+  for (std::size_t w = 0; w < s.walls.size(); ++w) {
+    const double len = norm(s.walls[w].normal);
+    check_finite(std::abs(len - 1) < 1e-9, source, fmt::format("walls[{}].normal", w), len,
+                 "a unit vector (length 1)");
+  }
+
+  kernel_ = contact::make_contact_kernel(s.contact);
+
+  // Critical timestep: the smallest sqrt(m/k) over the bodies (Hertz: Rayleigh).
+  critical_dt_ = std::numeric_limits<double>::infinity();
+  double d_min = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    const double r = particles_.radius[i];
+    const double m = particles_.mass[i];
+    const double density = m / (4.0 / 3.0 * 3.14159265358979323846 * r * r * r);
+    critical_dt_ = std::min(critical_dt_, kernel_->critical_timestep(r, m, density));
+    d_min = std::min(d_min, 2 * r);
+  }
+  if (particles_.empty()) {
+    critical_dt_ = s.time.timestep > 0 ? s.time.timestep : 1e-6;
+    d_min = 0;
+  }
+  if (s.time.timestep > 0) {
+    dt_ = s.time.timestep;
+    if (!s.time.density_scaling && dt_ > critical_dt_) {
+      throw InputError(source, "simulation.timestep", fmt::format("{:.6g} s", dt_),
+                       fmt::format("at most the critical timestep {:.6g} s of the stiffest, "
+                                   "lightest body (or enable density_scaling)",
+                                   critical_dt_));
+    }
+  } else {
+    dt_ = s.time.safety_factor * critical_dt_;
+  }
+  if (s.time.density_scaling) {
+    apply_density_scaling();
+  }
+
+  const double skin = s.neighbour_skin > 0 ? s.neighbour_skin : 0.25 * d_min;
+  settings_.neighbour_skin = skin;
+  contact::BroadPhaseSettings bp;
+  bp.skin = skin;
+  bp.threads = s.threads;
+  broad_phase_ = std::make_unique<contact::BroadPhase>(bp);
+  walls_.walls = s.walls;
+  wall_shift_.assign(s.walls.size(), 0.0);
+}
+
+Simulation::~Simulation() = default;
+Simulation::Simulation(Simulation&&) noexcept = default;
+Simulation& Simulation::operator=(Simulation&&) noexcept = default;
+
+void Simulation::apply_density_scaling() {
+  // Each body gets the inertia it needs for dt to be `safety_factor` of its own
+  // critical step: m_inertial = k (dt / safety)^2 when that exceeds m.
+  const double target = dt_ / settings_.time.safety_factor;
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    const double m = particles_.mass[i];
+    const double k = kernel_->max_stiffness(particles_.radius[i], m);
+    const double needed = k * target * target;
+    const double scale = std::max(1.0, needed / m);
+    particles_.inv_inertial_mass[i] = 1.0 / (m * scale);
+    particles_.inv_inertial_moment[i] = 1.0 / (particles_.moment[i] * scale);
+  }
+}
+
+void Simulation::step() {
+  if (!forces_valid_) {
+    // First step (or after a restart): forces at the current positions.
+    update_neighbours();
+    particles_.clear_forces();
+    kernel_->pair_forces(particles_, pairs_, dt_, settings_.threads);
+    kernel_->wall_forces(particles_, walls_, dt_);
+    finish_forces_and_kick(0.0);
+    forces_valid_ = true;
+  }
+  const double half = 0.5 * dt_;
+  timed(times_, Stage::integrate_first_half, [&] { kick_drift_and_clear(half); });
+  timed(times_, Stage::broad_phase, [&] { update_neighbours(); });
+  timed(times_, Stage::contact_forces,
+        [&] { kernel_->pair_forces(particles_, pairs_, dt_, settings_.threads); });
+  timed(times_, Stage::boundary_forces, [&] { kernel_->wall_forces(particles_, walls_, dt_); });
+  timed(times_, Stage::integrate_second_half, [&] { finish_forces_and_kick(half); });
+  time_ += dt_;
+  ++step_;
+}
+
+void Simulation::run(std::uint64_t steps) {
+  for (std::uint64_t k = 0; k < steps; ++k) {
+    step();
+  }
+}
+
+void Simulation::update_neighbours() {
+  const contact::SphereView view{particles_.x.data(), particles_.y.data(), particles_.z.data(),
+                                 particles_.radius.data(), particles_.size()};
+  bool walls_moved = false;
+  for (double shift : wall_shift_) {
+    walls_moved = walls_moved || shift > 0.5 * settings_.neighbour_skin;
+  }
+  if (force_rebuild_ || walls_moved || broad_phase_->needs_rebuild(view)) {
+    broad_phase_->build(view);
+    pairs_.reset(broad_phase_->pairs(), particles_);
+    walls_.reset(particles_, settings_.neighbour_skin);
+    std::fill(wall_shift_.begin(), wall_shift_.end(), 0.0);
+    force_rebuild_ = false;
+  }
+}
+
+namespace {
+
+// v += (dt/2) F / m (with local damping), the same for w.
+struct Kick {
+  double alpha;
+  template <class Store>
+  void operator()(Store& p, std::int64_t i, double half_dt) const {
+    const double am = half_dt * p.inv_inertial_mass[i];
+    const double ai = half_dt * p.inv_inertial_moment[i];
+    if (alpha > 0) {
+      p.vx[i] += am * damped(p.fx[i], p.vx[i], alpha);
+      p.vy[i] += am * damped(p.fy[i], p.vy[i], alpha);
+      p.vz[i] += am * damped(p.fz[i], p.vz[i], alpha);
+      p.wx[i] += ai * damped(p.tx[i], p.wx[i], alpha);
+      p.wy[i] += ai * damped(p.ty[i], p.wy[i], alpha);
+      p.wz[i] += ai * damped(p.tz[i], p.wz[i], alpha);
+    } else {
+      p.vx[i] += am * p.fx[i];
+      p.vy[i] += am * p.fy[i];
+      p.vz[i] += am * p.fz[i];
+      p.wx[i] += ai * p.tx[i];
+      p.wy[i] += ai * p.ty[i];
+      p.wz[i] += ai * p.tz[i];
+    }
+  }
+};
+
+}  // namespace
+
+// First half: kick with the last step's forces, drift, and clear the force
+// arrays for the kernels (thread 0 of the pair kernel adds straight into them).
+void Simulation::kick_drift_and_clear(double half_dt) {
+  auto& p = particles_;
+  const auto n = static_cast<std::int64_t>(p.size());
+  const double dt = dt_;
+  const Kick kick{settings_.local_damping};
+#pragma omp parallel for schedule(static) num_threads(settings_.threads)
+  for (std::int64_t i = 0; i < n; ++i) {
+    kick(p, i, half_dt);
+    p.x[i] += dt * p.vx[i];
+    p.y[i] += dt * p.vy[i];
+    p.z[i] += dt * p.vz[i];
+    p.fx[i] = p.fy[i] = p.fz[i] = 0;
+    p.tx[i] = p.ty[i] = p.tz[i] = 0;
+  }
+  for (std::size_t w = 0; w < walls_.walls.size(); ++w) {
+    auto& wall = walls_.walls[w];
+    wall.point += wall.velocity * dt;
+    wall_shift_[w] += norm(wall.velocity) * dt;
+  }
+}
+
+// Second half: add the other threads' pair sums in thread order (and clear
+// them), add gravity on the real mass (density scaling leaves the weight
+// unchanged), then v += (dt/2) F / m.
+void Simulation::finish_forces_and_kick(double half_dt) {
+  auto& p = particles_;
+  const auto n = static_cast<std::int64_t>(p.size());
+  auto& acc = pairs_.per_thread;
+  const Vec3 g = settings_.gravity;
+  const Kick kick{settings_.local_damping};
+  const std::size_t extra = acc.size();
+#pragma omp parallel for schedule(static) num_threads(settings_.threads)
+  for (std::int64_t i = 0; i < n; ++i) {
+    for (std::size_t t = 1; t < extra; ++t) {
+      auto& a = acc[t];
+      p.fx[i] += a.fx[i];
+      p.fy[i] += a.fy[i];
+      p.fz[i] += a.fz[i];
+      p.tx[i] += a.tx[i];
+      p.ty[i] += a.ty[i];
+      p.tz[i] += a.tz[i];
+      a.fx[i] = a.fy[i] = a.fz[i] = 0;
+      a.tx[i] = a.ty[i] = a.tz[i] = 0;
+    }
+    const double m = p.mass[i];
+    p.fx[i] += m * g.x;
+    p.fy[i] += m * g.y;
+    p.fz[i] += m * g.z;
+    if (half_dt > 0) {
+      kick(p, i, half_dt);
+    }
+  }
+}
+
+double Simulation::translational_kinetic_energy() const {
+  const auto& p = particles_;
+  double e = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    e += 0.5 * p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]);
+  }
+  return e;
+}
+
+double Simulation::kinetic_energy() const {
+  const auto& p = particles_;
+  double e = translational_kinetic_energy();
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    e += 0.5 * p.moment[i] * (p.wx[i] * p.wx[i] + p.wy[i] * p.wy[i] + p.wz[i] * p.wz[i]);
+  }
+  return e;
+}
+
+Vec3 Simulation::wall_force(std::size_t wall) const {
+  Vec3 f;
+  for (std::size_t e = 0; e < walls_.size(); ++e) {
+    if (walls_.wall[e] == wall && walls_.touching[e] != 0) {
+      f += Vec3{walls_.fx[e], walls_.fy[e], walls_.fz[e]};
+    }
+  }
+  return f;
+}
+
+std::size_t Simulation::wall_contact_count() const { return walls_.touching_count(); }
+
+}  // namespace crushdem::engine

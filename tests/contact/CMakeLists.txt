@@ -1,0 +1,1 @@
+crushdem_add_test(test_broad_phase SOURCES test_broad_phase.cpp LIBS crushdem_contact)

@@ -1,0 +1,1 @@
+crushdem_add_test(test_engine_physics SOURCES test_physics.cpp LIBS crushdem_engine)
