@@ -129,6 +129,8 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
     }
     std::uint32_t* __restrict active = active_list.data();
     std::size_t active_count = 0;
+    std::size_t lo = n_particles;
+    std::size_t hi = 0;
 #pragma omp for schedule(static) nowait
     for (std::int64_t k = 0; k < n_pairs; ++k) {
       const std::uint32_t a = pi[k];
@@ -140,6 +142,14 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
       active[active_count] = static_cast<std::uint32_t>(k);
       active_count += dx * dx + dy * dy + dz * dz < rsum * rsum ? 1 : 0;
     }
+    if (active_count > 0) {  // pairs are sorted by i, and j > i
+      lo = pi[active[0]];
+      for (std::size_t m = 0; m < active_count; ++m) {
+        hi = std::max<std::size_t>(hi, pj[active[m]]);
+      }
+    }
+    acc.lo = lo;
+    acc.hi = hi;
     for (std::size_t m = 0; m < active_count; ++m) {
       const std::uint32_t k = active[m];
       const std::uint32_t a = pi[k];
@@ -153,8 +163,7 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
       const double inv_d = 1.0 / std::sqrt(d2);
       const double d = d2 * inv_d;
       const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
-      const Vec3 w_lever{ra * wx[a] + rb * wx[b], ra * wy[a] + rb * wy[b],
-                         ra * wz[a] + rb * wz[b]};
+      const Vec3 w_lever{ra * wx[a] + rb * wx[b], ra * wy[a] + rb * wy[b], ra * wz[a] + rb * wz[b]};
       const Vec3 vc = Vec3{vx[a] - vx[b], vy[a] - vy[b], vz[a] - vz[b]} + cross(w_lever, n);
       const double vn = dot(vc, n);
       const Vec3 vt = vc - vn * n;
@@ -183,61 +192,81 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
   }
 }
 
-// Walls: the candidate entries are few (spheres within the skin of a wall) and
-// a sphere can touch two walls in a corner, so this loop is serial.
 template <class Law>
-void wall_forces(const Law& law, state::ParticleStore& p, WallContacts& w, double dt) {
-  const std::size_t entries = w.size();
-  for (std::size_t e = 0; e < entries; ++e) {
-    const std::uint32_t s = w.slot[e];
-    const auto& wall = w.walls[w.wall[e]];
-    const double r = p.radius[s];
-    const Vec3 x{p.x[s], p.y[s], p.z[s]};
-    const double distance = dot(x - wall.point, wall.normal);
-    if (distance >= r) {
-      if (w.touching[e] != 0) {
-        w.touching[e] = 0;
-        w.sx[e] = w.sy[e] = w.sz[e] = 0;
-        w.fx[e] = w.fy[e] = w.fz[e] = 0;
-      }
-      continue;
+inline void wall_contact(const Law& law, state::ParticleStore& p, WallContacts& w, std::size_t e,
+                         double dt) {
+  const std::uint32_t s = w.slot[e];
+  const auto& wall = w.walls[w.wall[e]];
+  const double r = p.radius[s];
+  const Vec3 x{p.x[s], p.y[s], p.z[s]};
+  const double distance = dot(x - wall.point, wall.normal);
+  if (distance >= r) {
+    if (w.touching[e] != 0) {
+      w.touching[e] = 0;
+      w.sx[e] = w.sy[e] = w.sz[e] = 0;
+      w.fx[e] = w.fy[e] = w.fz[e] = 0;
     }
-    const Vec3 normal = -wall.normal;  // from the sphere into the wall
-    const Vec3 vc = Vec3{p.vx[s], p.vy[s], p.vz[s]} - wall.velocity +
-                    cross(Vec3{r * p.wx[s], r * p.wy[s], r * p.wz[s]}, normal);
-    const double vn = dot(vc, normal);
-    const Vec3 vt = vc - vn * normal;
-    const NormalResponse resp =
-        law.normal(ContactState{r - distance, vn, r, HUGE_VAL, p.mass[s], HUGE_VAL});
-    w.touching[e] = 1;
-    const Vec3 ft = tangential_force(w.sx[e], w.sy[e], w.sz[e], normal, vt,
-                                     resp.tangential_stiffness, law.friction * resp.normal_force,
-                                     dt);
-    const Vec3 f = ft - resp.normal_force * normal;
-    const Vec3 c = cross(normal, ft);
-    p.fx[s] += f.x;
-    p.fy[s] += f.y;
-    p.fz[s] += f.z;
-    p.tx[s] += r * c.x;
-    p.ty[s] += r * c.y;
-    p.tz[s] += r * c.z;
-    w.fx[e] = -f.x;
-    w.fy[e] = -f.y;
-    w.fz[e] = -f.z;
+    return;
+  }
+  const Vec3 normal = -wall.normal;  // from the sphere into the wall
+  const Vec3 vc = Vec3{p.vx[s], p.vy[s], p.vz[s]} - wall.velocity +
+                  cross(Vec3{r * p.wx[s], r * p.wy[s], r * p.wz[s]}, normal);
+  const double vn = dot(vc, normal);
+  const Vec3 vt = vc - vn * normal;
+  const NormalResponse resp =
+      law.normal(ContactState{r - distance, vn, r, HUGE_VAL, p.mass[s], HUGE_VAL});
+  w.touching[e] = 1;
+  const Vec3 ft = tangential_force(w.sx[e], w.sy[e], w.sz[e], normal, vt, resp.tangential_stiffness,
+                                   law.friction * resp.normal_force, dt);
+  const Vec3 f = ft - resp.normal_force * normal;
+  const Vec3 c = cross(normal, ft);
+  p.fx[s] += f.x;
+  p.fy[s] += f.y;
+  p.fz[s] += f.z;
+  p.tx[s] += r * c.x;
+  p.ty[s] += r * c.y;
+  p.tz[s] += r * c.z;
+  w.fx[e] = -f.x;
+  w.fy[e] = -f.y;
+  w.fz[e] = -f.z;
+}
+
+// Walls: entries are sorted by slot, and a sphere can touch two walls in a
+// corner, so each thread takes a contiguous block of entries that starts and
+// ends on a slot boundary (no two threads write the same sphere).
+template <class Law>
+void wall_forces(const Law& law, state::ParticleStore& p, WallContacts& w, double dt, int threads) {
+  const std::size_t entries = w.size();
+#pragma omp parallel num_threads(threads)
+  {
+    const auto t = static_cast<std::size_t>(omp_get_thread_num());
+    const auto nt = static_cast<std::size_t>(omp_get_num_threads());
+    auto boundary = [&](std::size_t k) {
+      std::size_t e = entries * k / nt;
+      while (e > 0 && e < entries && w.slot[e] == w.slot[e - 1]) {
+        ++e;
+      }
+      return e;
+    };
+    const std::size_t begin = boundary(t);
+    const std::size_t end = boundary(t + 1);
+    for (std::size_t e = begin; e < end; ++e) {
+      wall_contact(law, p, w, e, dt);
+    }
   }
 }
 
 template <class Law>
 class KernelFor final : public ContactKernel {
-public:
+ public:
   explicit KernelFor(const ContactLawSettings& settings) : settings_(settings), law_(settings) {}
   void pair_forces(state::ParticleStore& particles, PairContacts& pairs, double dt,
                    int threads) const override {
     detail::pair_forces(law_, particles, pairs, dt, threads);
   }
-  void wall_forces(state::ParticleStore& particles, WallContacts& walls,
-                   double dt) const override {
-    detail::wall_forces(law_, particles, walls, dt);
+  void wall_forces(state::ParticleStore& particles, WallContacts& walls, double dt,
+                   int threads) const override {
+    detail::wall_forces(law_, particles, walls, dt, threads);
   }
   [[nodiscard]] double max_stiffness(double radius, double mass) const override {
     return law_.max_stiffness(radius, mass);
@@ -248,7 +277,7 @@ public:
   }
   [[nodiscard]] const ContactLawSettings& settings() const override { return settings_; }
 
-private:
+ private:
   ContactLawSettings settings_;
   Law law_;
 };

@@ -161,7 +161,7 @@ void Simulation::step() {
     update_neighbours();
     particles_.clear_forces();
     kernel_->pair_forces(particles_, pairs_, dt_, settings_.threads);
-    kernel_->wall_forces(particles_, walls_, dt_);
+    kernel_->wall_forces(particles_, walls_, dt_, settings_.threads);
     finish_forces_and_kick(0.0);
     forces_valid_ = true;
   }
@@ -170,7 +170,7 @@ void Simulation::step() {
   timed(times_, Stage::broad_phase, [&] { update_neighbours(); });
   timed(times_, Stage::contact_forces,
         [&] { kernel_->pair_forces(particles_, pairs_, dt_, settings_.threads); });
-  timed(times_, Stage::boundary_forces, [&] { kernel_->wall_forces(particles_, walls_, dt_); });
+  timed(times_, Stage::boundary_forces, [&] { kernel_->wall_forces(particles_, walls_, dt_, settings_.threads); });
   timed(times_, Stage::integrate_second_half, [&] { finish_forces_and_kick(half); });
   time_ += dt_;
   ++step_;
@@ -185,15 +185,24 @@ void Simulation::run(std::uint64_t steps) {
 void Simulation::update_neighbours() {
   const contact::SphereView view{particles_.x.data(), particles_.y.data(), particles_.z.data(),
                                  particles_.radius.data(), particles_.size()};
+  // Verlet criterion: the list holds every pair with a gap below the skin, so it
+  // stays valid while no sphere (max_displacement2_, tracked in the drift) and
+  // no wall has moved more than half the skin since the build.
+  const double half_skin = 0.5 * settings_.neighbour_skin;
   bool walls_moved = false;
   for (double shift : wall_shift_) {
-    walls_moved = walls_moved || shift > 0.5 * settings_.neighbour_skin;
+    walls_moved = walls_moved || shift > half_skin;
   }
-  if (force_rebuild_ || walls_moved || broad_phase_->needs_rebuild(view)) {
+  if (force_rebuild_ || walls_moved || half_skin <= 0 || x_ref_.size() != particles_.size() ||
+      max_displacement2_ > half_skin * half_skin) {
     broad_phase_->build(view);
     pairs_.reset(broad_phase_->pairs(), particles_);
     walls_.reset(particles_, settings_.neighbour_skin);
     std::fill(wall_shift_.begin(), wall_shift_.end(), 0.0);
+    x_ref_ = particles_.x;
+    y_ref_ = particles_.y;
+    z_ref_ = particles_.z;
+    max_displacement2_ = 0;
     force_rebuild_ = false;
   }
 }
@@ -234,7 +243,9 @@ void Simulation::kick_drift_and_clear(double half_dt) {
   const auto n = static_cast<std::int64_t>(p.size());
   const double dt = dt_;
   const Kick kick{settings_.local_damping};
-#pragma omp parallel for schedule(static) num_threads(settings_.threads)
+  const bool track = x_ref_.size() == p.size();
+  double max_d2 = max_displacement2_;
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : max_d2)
   for (std::int64_t i = 0; i < n; ++i) {
     kick(p, i, half_dt);
     p.x[i] += dt * p.vx[i];
@@ -242,7 +253,14 @@ void Simulation::kick_drift_and_clear(double half_dt) {
     p.z[i] += dt * p.vz[i];
     p.fx[i] = p.fy[i] = p.fz[i] = 0;
     p.tx[i] = p.ty[i] = p.tz[i] = 0;
+    if (track) {
+      const double dx = p.x[i] - x_ref_[i];
+      const double dy = p.y[i] - y_ref_[i];
+      const double dz = p.z[i] - z_ref_[i];
+      max_d2 = std::max(max_d2, dx * dx + dy * dy + dz * dz);
+    }
   }
+  max_displacement2_ = max_d2;
   for (std::size_t w = 0; w < walls_.walls.size(); ++w) {
     auto& wall = walls_.walls[w];
     wall.point += wall.velocity * dt;
@@ -264,6 +282,10 @@ void Simulation::finish_forces_and_kick(double half_dt) {
   for (std::int64_t i = 0; i < n; ++i) {
     for (std::size_t t = 1; t < extra; ++t) {
       auto& a = acc[t];
+      const auto slot = static_cast<std::size_t>(i);
+      if (slot < a.lo || slot > a.hi) {
+        continue;  // this thread wrote nothing here
+      }
       p.fx[i] += a.fx[i];
       p.fy[i] += a.fy[i];
       p.fz[i] += a.fz[i];

@@ -66,8 +66,8 @@ public:
   virtual void pair_forces(state::ParticleStore& particles, PairContacts& pairs, double dt,
                            int threads) const = 0;
   // Wall contacts (candidate entries); adds into the particles' arrays.
-  virtual void wall_forces(state::ParticleStore& particles, WallContacts& walls,
-                           double dt) const = 0;
+  virtual void wall_forces(state::ParticleStore& particles, WallContacts& walls, double dt,
+                           int threads) const = 0;
   // Largest contact stiffness a particle of this radius and mass can see [N/m]
   // (for the critical timestep; Hertz: at an overlap of 1% of the radius).
   [[nodiscard]] virtual double max_stiffness(double radius, double mass) const = 0;

@@ -27,6 +27,10 @@ namespace crushdem::contact {
 
 struct ForceAccumulator {
   std::vector<double> fx, fy, fz, tx, ty, tz;  // [N], [N m] by slot
+  // Slots this thread wrote in the last evaluation: [lo, hi] (empty if lo > hi);
+  // only that range needs adding and clearing.
+  std::size_t lo = 1;
+  std::size_t hi = 0;
   void resize_and_clear(std::size_t n);
 };
 

@@ -94,6 +94,12 @@ public:
   // continues bit for bit (the candidate list is rebuilt at a checkpoint in
   // both the uninterrupted and the restarted run; see docs/checkpoints.md).
   void force_rebuild_next_step() { force_rebuild_ = true; }
+  // After restoring positions, velocities, forces (particles().fx..tz) and the
+  // contact history from a checkpoint: the stored forces are those of the
+  // current state, so the first step must not evaluate them again (that would
+  // advance the tangential springs twice).
+  void mark_forces_valid() { forces_valid_ = true; }
+  [[nodiscard]] const std::vector<double>& wall_shift() const { return wall_shift_; }
   void restore_clock(double time, std::uint64_t step) {
     time_ = time;
     step_ = step;
@@ -114,6 +120,8 @@ private:
   contact::PairContacts pairs_;
   contact::WallContacts walls_;
   std::vector<double> wall_shift_;  // wall displacement since the last rebuild [m]
+  std::vector<double> x_ref_, y_ref_, z_ref_;  // positions at the last rebuild [m]
+  double max_displacement2_ = 0;              // largest squared displacement since [m^2]
   double dt_ = 0;
   double critical_dt_ = 0;
   double time_ = 0;

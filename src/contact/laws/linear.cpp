@@ -23,6 +23,8 @@ struct LinearLaw {
       const double l = std::log(restitution);
       zeta = -l / std::sqrt(std::numbers::pi * std::numbers::pi + l * l);
     }
+    constant = fixed_kn > 0 && zeta == 0;
+    constant_kt = fixed_kt > 0 ? fixed_kt : fixed_kn / stiffness_ratio;
   }
 
   // k_n of a pair (wall: radius_j infinite).
@@ -37,6 +39,10 @@ struct LinearLaw {
   }
 
   [[nodiscard]] detail::NormalResponse normal(const detail::ContactState& c) const {
+    if (constant) {  // fixed stiffnesses and absolute damping: the benchmark cases
+      const double fn = fixed_kn * c.overlap + absolute_damping * c.approach_speed;
+      return {fn > 0 ? fn : 0.0, constant_kt};
+    }
     const double kn = normal_stiffness(c.radius_i, c.radius_j);
     const double kt = fixed_kt > 0 ? fixed_kt : kn / stiffness_ratio;
     double cn = absolute_damping;
@@ -66,6 +72,8 @@ struct LinearLaw {
   double absolute_damping;
   double restitution;
   double zeta = 0;
+  bool constant = false;  // k_n, k_t and c_n do not depend on the pair
+  double constant_kt = 0;
 };
 
 }  // namespace

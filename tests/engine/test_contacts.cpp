@@ -1,0 +1,188 @@
+// The contact store's lifecycle and the engine's determinism.
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstring>
+#include <random>
+
+#include "crushdem/contact/contact_store.hpp"
+#include "crushdem/core/error.hpp"
+#include "crushdem/engine/simulation.hpp"
+
+namespace {
+
+using crushdem::Vec3;
+using crushdem::boundary::PlaneWall;
+using crushdem::engine::Simulation;
+using crushdem::engine::SimulationSettings;
+using crushdem::state::ParticleStore;
+
+SimulationSettings bed_settings(int threads) {
+  SimulationSettings s;
+  s.contact.normal_stiffness = 1e5;
+  s.contact.restitution = 0.5;
+  s.contact.friction = 0.5;
+  s.threads = threads;
+  const double l = 0.013;
+  s.walls = {PlaneWall{"floor", {0, 0, 0}, {0, 0, 1}, {}}, PlaneWall{"x_lo", {0, 0, 0}, {1, 0, 0}, {}},
+             PlaneWall{"x_hi", {l, 0, 0}, {-1, 0, 0}, {}}, PlaneWall{"y_lo", {0, 0, 0}, {0, 1, 0}, {}},
+             PlaneWall{"y_hi", {0, l, 0}, {0, -1, 0}, {}}};
+  return s;
+}
+
+ParticleStore bed_particles(unsigned seed) {
+  ParticleStore p;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> jitter(-0.0001, 0.0001);
+  std::uniform_real_distribution<double> size(0.8e-3, 1.2e-3);
+  for (int k = 0; k < 6; ++k) {
+    for (int i = 0; i < 5; ++i) {
+      for (int j = 0; j < 5; ++j) {
+        p.add({.x = 0.0013 + 0.0026 * i + jitter(rng), .y = 0.0013 + 0.0026 * j + jitter(rng),
+               .z = 0.0013 + 0.0026 * k, .radius = size(rng), .density = 2650});
+      }
+    }
+  }
+  return p;
+}
+
+std::uint64_t state_hash(const ParticleStore& p) {
+  std::uint64_t h = 1469598103934665603ULL;
+  for (const auto* v : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz}) {
+    for (double d : *v) {
+      std::uint64_t bits = 0;
+      std::memcpy(&bits, &d, sizeof bits);
+      h = (h ^ bits) * 1099511628211ULL;
+    }
+  }
+  return h;
+}
+
+}  // namespace
+
+TEST(ContactStore, SpringSurvivesARebuildAndEndsWithTheContact) {
+  // Two spheres meet head-on while sliding past each other. Rebuilding the
+  // candidate list mid-contact must not change anything: the spring is carried
+  // over by handle key. The contact ends when they part.
+  SimulationSettings s;
+  s.gravity = {0, 0, 0};
+  s.contact.normal_stiffness = 1e5;
+  s.contact.friction = 10;  // no slip
+  s.neighbour_skin = 1e-4;
+  auto make = [&] {
+    ParticleStore p;
+    p.add({.x = 0, .vx = 0.05, .vy = 1e-3, .radius = 1e-3, .density = 2650});
+    p.add({.x = 2.0e-3, .vx = -0.05, .vy = -1e-3, .radius = 1e-3, .density = 2650});
+    return Simulation(s, std::move(p));
+  };
+  Simulation plain = make();
+  Simulation rebuilt = make();
+  plain.run(5);
+  rebuilt.run(5);
+  ASSERT_EQ(rebuilt.pair_contacts().size(), 1u);
+  ASSERT_TRUE(rebuilt.pair_contacts().touching(0));
+  EXPECT_NE(rebuilt.pair_contacts().sy[0], 0.0);
+  const std::size_t builds = rebuilt.broad_phase().builds();
+  rebuilt.force_rebuild_next_step();
+  plain.run(3);
+  rebuilt.run(3);
+  EXPECT_EQ(rebuilt.broad_phase().builds(), builds + 1);
+  EXPECT_EQ(rebuilt.pair_contacts().sy[0], plain.pair_contacts().sy[0]);
+  EXPECT_EQ(rebuilt.particles().wz[0], plain.particles().wz[0]);
+  rebuilt.run(200);
+  EXPECT_EQ(rebuilt.contact_count(), 0u);
+  EXPECT_LT(rebuilt.particles().vx[0], 0.0);  // it bounced
+}
+
+TEST(ContactStore, HistoryIsKeyedByHandlesNotSlots) {
+  ParticleStore p;
+  p.add({.x = 0, .radius = 1, .density = 1});
+  p.add({.x = 1.5, .radius = 1, .density = 1});
+  p.add({.x = 3.0, .radius = 1, .density = 1});
+  crushdem::contact::PairContacts pairs;
+  pairs.reset({{0, 1}, {1, 2}}, p);
+  pairs.sx = {1.0, 2.0};
+  pairs.contact_stamp = {pairs.stamp, pairs.stamp};
+  // Remove the first sphere: the third moves into slot 0, so the pair (1, 2)
+  // becomes (0, 1) in slots, reversed in handle order.
+  p.remove(p.handle[0]);
+  pairs.reset({{0, 1}}, p);
+  ASSERT_EQ(pairs.size(), 1u);
+  EXPECT_TRUE(pairs.touching(0));
+  // The spring belongs to the force on slot i; the pair's order flipped.
+  EXPECT_DOUBLE_EQ(pairs.sx[0], -2.0);
+}
+
+TEST(Determinism, SameThreadCountGivesTheSameStateHash) {
+  for (int threads : {1, 2}) {
+    Simulation a(bed_settings(threads), bed_particles(11));
+    Simulation b(bed_settings(threads), bed_particles(11));
+    a.run(3000);
+    b.run(3000);
+    EXPECT_EQ(state_hash(a.particles()), state_hash(b.particles())) << threads << " threads";
+  }
+}
+
+TEST(Determinism, ThreadCountsAgreeToRoundingOnly) {
+  // 1 and 2 threads sum pair forces in a different order: the trajectories
+  // agree to rounding for a short run (chaos amplifies it later).
+  Simulation a(bed_settings(1), bed_particles(5));
+  Simulation b(bed_settings(2), bed_particles(5));
+  a.run(500);
+  b.run(500);
+  for (std::size_t i = 0; i < a.particles().size(); ++i) {
+    ASSERT_NEAR(a.particles().z[i], b.particles().z[i], 1e-12);
+  }
+}
+
+TEST(SimulationInput, TimestepAboveTheCriticalOneIsRefused) {
+  SimulationSettings s = bed_settings(1);
+  s.time.timestep = 1e-4;  // sqrt(m/k) ~ 1e-5 s for these spheres
+  EXPECT_THROW(Simulation(s, bed_particles(1)), crushdem::InputError);
+  s.time.density_scaling = true;  // allowed: inertia is scaled up instead
+  EXPECT_NO_THROW(Simulation(s, bed_particles(1)));
+}
+
+TEST(SimulationInput, UnknownLawAndBadValuesAreRefused) {
+  SimulationSettings s = bed_settings(1);
+  s.contact.law = "hooke";
+  try {
+    Simulation sim(s, bed_particles(1), "bed.toml");
+    FAIL() << "accepted an unknown law";
+  } catch (const crushdem::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("linear, hertz_mindlin"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("bed.toml"), std::string::npos) << e.what();
+  }
+  s = bed_settings(1);
+  s.contact.friction = -1;
+  EXPECT_THROW(Simulation(s, bed_particles(1)), crushdem::InputError);
+  s = bed_settings(1);
+  s.local_damping = 1.5;
+  EXPECT_THROW(Simulation(s, bed_particles(1)), crushdem::InputError);
+  s = bed_settings(1);
+  s.walls[0].normal = {0, 0, 2};
+  EXPECT_THROW(Simulation(s, bed_particles(1)), crushdem::InputError);
+}
+
+TEST(DensityScaling, InertiaIsRaisedButWeightStaysReal) {
+  SimulationSettings s = bed_settings(1);
+  s.time.timestep = 1e-4;
+  s.time.density_scaling = true;
+  Simulation sim(s, bed_particles(1));
+  const auto& p = sim.particles();
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const double scale = 1.0 / (p.inv_inertial_mass[i] * p.mass[i]);
+    // k (dt / safety)^2 / m with k = 1e5 N/m
+    EXPECT_NEAR(scale, 1e5 * std::pow(1e-4 / 0.2, 2) / p.mass[i], 1e-9 * scale);
+  }
+  // Free fall of a scaled sphere: acceleration g m / m_inertial.
+  ParticleStore one;
+  one.add({.z = 1, .radius = 1e-3, .density = 2650});
+  SimulationSettings free = s;
+  free.walls.clear();
+  Simulation fall(free, std::move(one));
+  fall.run(10);
+  const double expected = -9.81 * fall.particles().mass[0] * fall.particles().inv_inertial_mass[0] *
+                          fall.time();
+  EXPECT_NEAR(fall.particles().vz[0], expected, 1e-9 * std::abs(expected));
+}

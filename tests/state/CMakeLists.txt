@@ -1,0 +1,1 @@
+crushdem_add_test(test_particle_store SOURCES test_particle_store.cpp LIBS crushdem_state)
