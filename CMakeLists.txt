@@ -15,6 +15,10 @@ option(CRUSHDEM_WERROR "Treat compiler warnings as errors (CI)" OFF)
 option(CRUSHDEM_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
 option(CRUSHDEM_BUILD_TESTS "Build the unit and physics tests" ON)
 option(CRUSHDEM_BUILD_BENCH "Build the Google Benchmark kernels" ON)
+# crushdem is built from source on the machine that runs it, so by default it
+# uses that machine's instruction set (FMA/AVX2 give ~7% on the contact kernel,
+# docs/benchmarks.md). Turn off for a binary that must run on other x86-64 CPUs.
+option(CRUSHDEM_NATIVE "Optimise for the build machine's CPU (-march=native)" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -32,6 +36,13 @@ target_compile_options(crushdem_warnings INTERFACE -Wall -Wextra -Wpedantic -Wsh
                                                    -Wnon-virtual-dtor -Wold-style-cast)
 if(CRUSHDEM_WERROR)
   target_compile_options(crushdem_warnings INTERFACE -Werror)
+endif()
+include(CheckCXXCompilerFlag)
+if(CRUSHDEM_NATIVE)
+  check_cxx_compiler_flag(-march=native CRUSHDEM_HAS_MARCH_NATIVE)
+  if(CRUSHDEM_HAS_MARCH_NATIVE)
+    target_compile_options(crushdem_warnings INTERFACE -march=native)
+  endif()
 endif()
 if(CRUSHDEM_SANITIZE)
   target_compile_options(crushdem_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
