@@ -13,5 +13,6 @@ void register_analyze(CLI::App& app);     // analyze_command.cpp
 void register_report(CLI::App& app);      // report_command.cpp
 void register_apollonian_count(CLI::App& app);  // apollonian_count_command.cpp
 void register_bench_case(CLI::App& app);        // bench_case_command.cpp
+void register_run(CLI::App& app);               // run_command.cpp
 
 }  // namespace crushdem::cli

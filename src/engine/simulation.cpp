@@ -209,28 +209,43 @@ void Simulation::update_neighbours() {
 
 namespace {
 
-// v += (dt/2) F / m (with local damping), the same for w.
+// Half kicks. Local damping is applied once per step, PFC-style: the damping
+// force -alpha |F| sign(v) of the force F(n+1) uses the sign of the mid-step
+// velocity v(n+1/2) and acts for a whole step, all of it in the second half
+// kick; the first half kick of the next step uses F(n+1) undamped. Over a step
+// boundary this is exactly the leapfrog v(n+3/2) = v(n+1/2) + dt (F + F_d)/m of
+// PFC. (Damping both half kicks with the sign of the velocity at that moment
+// lets the sign lag half a step behind the force, which pumps energy into stiff
+// near-equilibrium contacts: an undamped mode grew x1.7 per 5 ms in a settled
+// bed at safety factor 0.2.)
 struct Kick {
   double alpha;
   template <class Store>
-  void operator()(Store& p, std::int64_t i, double half_dt) const {
+  void plain(Store& p, std::int64_t i, double half_dt) const {
     const double am = half_dt * p.inv_inertial_mass[i];
     const double ai = half_dt * p.inv_inertial_moment[i];
-    if (alpha > 0) {
-      p.vx[i] += am * damped(p.fx[i], p.vx[i], alpha);
-      p.vy[i] += am * damped(p.fy[i], p.vy[i], alpha);
-      p.vz[i] += am * damped(p.fz[i], p.vz[i], alpha);
-      p.wx[i] += ai * damped(p.tx[i], p.wx[i], alpha);
-      p.wy[i] += ai * damped(p.ty[i], p.wy[i], alpha);
-      p.wz[i] += ai * damped(p.tz[i], p.wz[i], alpha);
-    } else {
-      p.vx[i] += am * p.fx[i];
-      p.vy[i] += am * p.fy[i];
-      p.vz[i] += am * p.fz[i];
-      p.wx[i] += ai * p.tx[i];
-      p.wy[i] += ai * p.ty[i];
-      p.wz[i] += ai * p.tz[i];
+    p.vx[i] += am * p.fx[i];
+    p.vy[i] += am * p.fy[i];
+    p.vz[i] += am * p.fz[i];
+    p.wx[i] += ai * p.tx[i];
+    p.wy[i] += ai * p.ty[i];
+    p.wz[i] += ai * p.tz[i];
+  }
+  template <class Store>
+  void damped_second_half(Store& p, std::int64_t i, double half_dt) const {
+    if (alpha <= 0) {
+      plain(p, i, half_dt);
+      return;
     }
+    const double am = half_dt * p.inv_inertial_mass[i];
+    const double ai = half_dt * p.inv_inertial_moment[i];
+    // F + 2 F_d over half a step = F/2 + F_d over a whole one.
+    p.vx[i] += am * (2 * damped(p.fx[i], p.vx[i], alpha) - p.fx[i]);
+    p.vy[i] += am * (2 * damped(p.fy[i], p.vy[i], alpha) - p.fy[i]);
+    p.vz[i] += am * (2 * damped(p.fz[i], p.vz[i], alpha) - p.fz[i]);
+    p.wx[i] += ai * (2 * damped(p.tx[i], p.wx[i], alpha) - p.tx[i]);
+    p.wy[i] += ai * (2 * damped(p.ty[i], p.wy[i], alpha) - p.ty[i]);
+    p.wz[i] += ai * (2 * damped(p.tz[i], p.wz[i], alpha) - p.tz[i]);
   }
 };
 
@@ -247,7 +262,7 @@ void Simulation::kick_drift_and_clear(double half_dt) {
   double max_d2 = max_displacement2_;
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : max_d2)
   for (std::int64_t i = 0; i < n; ++i) {
-    kick(p, i, half_dt);
+    kick.plain(p, i, half_dt);
     p.x[i] += dt * p.vx[i];
     p.y[i] += dt * p.vy[i];
     p.z[i] += dt * p.vz[i];
@@ -300,7 +315,7 @@ void Simulation::finish_forces_and_kick(double half_dt) {
     p.fy[i] += m * g.y;
     p.fz[i] += m * g.z;
     if (half_dt > 0) {
-      kick(p, i, half_dt);
+      kick.damped_second_half(p, i, half_dt);
     }
   }
 }

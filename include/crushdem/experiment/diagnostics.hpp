@@ -1,0 +1,76 @@
+#pragma once
+// Diagnostics of a running Simulation for the run's outputs (states.csv,
+// summary.json, snapshots) and its runtime checks. Definitions (docs/config.md):
+//
+//   max_overlap_rel         max over touching contacts of delta / r_min: the
+//                           overlap relative to the smaller radius of the pair
+//                           (a wall contact: relative to the sphere's radius)
+//   unbalanced_force_ratio  PFC's definition: mean |net force| over particles
+//                           (contacts + gravity) / mean |contact force| over
+//                           touching contacts (pairs and walls); NaN without
+//                           contacts. Equilibrium: below about 1e-2 .. 1e-3.
+//   coordination            touching pair contacts per particle (walls excluded)
+//   state_hash              FNV-1a of the handle keys and the bit patterns of
+//                           positions, velocities and angular velocities, in
+//                           slot order: equal iff the trajectories are identical
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "crushdem/core/vec3.hpp"
+
+namespace crushdem::contact {
+class ContactKernel;
+}
+namespace crushdem::engine {
+class Simulation;
+}
+namespace crushdem::state {
+class ParticleStore;
+}
+
+namespace crushdem::experiment {
+
+struct StateDiagnostics {
+  double kinetic_energy = 0;          // translational + rotational [J]
+  std::size_t contacts = 0;           // touching pair contacts
+  std::size_t wall_contacts = 0;      // touching sphere-wall contacts
+  double max_overlap_rel = 0;         // [-]
+  double mean_unbalanced_force = 0;   // [N]
+  double mean_contact_force = 0;      // [N]
+  double unbalanced_force_ratio = 0;  // [-], NaN without contacts
+  std::vector<Vec3> wall_forces;      // force of the spheres on each wall [N]
+};
+
+// The axis-aligned box a particle centre must stay in: the initial extent of
+// the centres (at least the largest diameter), `factor` times as large, same
+// centre, as a cube.
+struct EscapeBox {
+  Vec3 lo, hi;  // [m]
+};
+EscapeBox make_escape_box(const state::ParticleStore& particles, double factor);
+
+class Diagnostics {
+ public:
+  explicit Diagnostics(const engine::Simulation& sim);
+  ~Diagnostics();
+  Diagnostics(const Diagnostics&) = delete;
+  Diagnostics& operator=(const Diagnostics&) = delete;
+
+  // Contact forces are re-evaluated with dt = 0 on scratch copies of the
+  // touching pairs (the engine does not store them): no history is touched.
+  [[nodiscard]] StateDiagnostics measure(const engine::Simulation& sim) const;
+
+ private:
+  std::unique_ptr<contact::ContactKernel> kernel_;
+};
+
+[[nodiscard]] std::vector<std::int64_t> coordination(const engine::Simulation& sim);
+[[nodiscard]] std::uint64_t state_hash(const state::ParticleStore& particles);
+
+// Throws RuntimeFault naming the particle, the step and the time if some
+// position, velocity or force is not finite or a centre has left `box`.
+void check_state(const engine::Simulation& sim, const EscapeBox& box);
+
+}  // namespace crushdem::experiment

@@ -1,0 +1,60 @@
+#pragma once
+// Binary checkpoints: everything a Simulation needs to continue bit for bit
+// (format and the restart protocol: docs/checkpoints.md).
+//
+//   header   "CRUSHDEM" "CKPT" + u32 version + u32 zero (16 bytes)
+//   body     config hash, clock, timestep, threads, the ParticleStore (all
+//            arrays, forces and inverse inertial masses included, handles, id
+//            map), PairContacts (slots, keys, springs, stamps), WallContacts
+//            (walls with their moved points, entries, springs, forces,
+//            touching flags), then named text attachments (the run driver's
+//            recorder state)
+//   trailer  u64 FNV-1a hash of every byte before it
+// All numbers little endian, whatever the host; doubles as IEEE-754 bit
+// patterns, so the values come back exactly.
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <string>
+
+#include "crushdem/contact/contact_store.hpp"
+#include "crushdem/state/particle_store.hpp"
+
+namespace crushdem::engine {
+class Simulation;
+}
+
+namespace crushdem::io {
+
+inline constexpr std::uint32_t checkpoint_version = 1;
+
+struct Checkpoint {
+  std::uint64_t config_hash = 0;  // RunConfig::physics_hash of the run that wrote it
+  double time = 0;                // [s]
+  std::uint64_t step = 0;
+  double timestep = 0;        // [s] (checked on restart: must be the same bits)
+  std::uint32_t threads = 1;  // thread count of the run that wrote it
+  state::ParticleStore particles;
+  contact::PairContacts pairs;  // scratch (per_thread, active) left empty
+  contact::WallContacts walls;
+  std::map<std::string, std::string> attachments;  // name -> text
+};
+
+// Captures the dynamic state of `sim`.
+Checkpoint capture_checkpoint(const engine::Simulation& sim, std::uint64_t config_hash);
+
+// Writes `checkpoint` atomically (throws RuntimeFault on I/O failure).
+void write_checkpoint(const std::filesystem::path& path, const Checkpoint& checkpoint);
+
+// Reads a checkpoint; a missing, truncated, corrupt or foreign file is an
+// InputError naming it.
+Checkpoint read_checkpoint(const std::filesystem::path& path);
+
+// Puts the checkpoint's state into `sim` (built from the same settings): the
+// clock, every particle array and the id map, the contact history and the
+// walls; then marks the stored forces valid and forces a neighbour rebuild at
+// the next step. Throws InputError if the particle count or the wall count
+// differs from the simulation's.
+void restore_checkpoint(engine::Simulation& sim, Checkpoint checkpoint, const std::string& source);
+
+}  // namespace crushdem::io

@@ -1,0 +1,70 @@
+#pragma once
+// The run configuration: a TOML file (schema and units in docs/config.md) read
+// into plain settings structs before any work starts.
+//
+// Every problem is an InputError naming the file, the key path and what is
+// allowed: a TOML syntax error (file:line:column), an unknown table or key
+// (listing the allowed ones), a value of the wrong type or out of range. The
+// particle file is read separately (read_particle_file), also before any work.
+//
+// This is the part of io/ that knows the engine's settings types, so it is its
+// own library (crushdem_io_simulation, linking crushdem_engine); crushdem_io
+// itself and the engine never depend on it.
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "crushdem/engine/simulation.hpp"
+#include "crushdem/state/particle_store.hpp"
+
+namespace crushdem::io {
+
+struct ParticleFileSettings {
+  std::filesystem::path file;  // CSV x,y,z,r [m] (+ optional vx,vy,vz [m/s], wx,wy,wz [rad/s])
+  double density = 2650;       // [kg/m^3], > 0 (quartz sand)
+  double overlap_tolerance =
+      0.01;  // [-] deepest initial overlap allowed, fraction of the smaller radius
+};
+
+struct OutputSettings {
+  std::filesystem::path directory;  // run directory (default: runs/<config stem> beside the config)
+  // Intervals of simulated time [s], rounded to whole steps; absent: a fraction
+  // of the run (1/100, 1/20, 1/10). Snapshots and checkpoints: 0 = none.
+  std::optional<double> state_interval;
+  std::optional<double> snapshot_interval;
+  std::optional<double> checkpoint_interval;
+  double progress_interval = 10;  // [s of wall time] between progress lines; 0 = none
+  int keep_checkpoints = 3;       // newest checkpoints kept; 0 = all
+};
+
+struct RunConfig {
+  std::filesystem::path source;  // the config file as given
+  std::string text;              // its content (copied into the run directory)
+  engine::SimulationSettings simulation;
+  std::optional<double> duration;      // [s] simulated time (exclusive with steps)
+  std::optional<std::uint64_t> steps;  // number of steps (exclusive with duration)
+  std::uint64_t seed = 0;              // recorded in the outputs (see docs/config.md)
+  double escape_factor = 100;          // [-] size of the bounding box, in initial extents
+  ParticleFileSettings particles;
+  OutputSettings output;
+  // FNV-1a hash of the physics (everything but run length, threads, outputs
+  // and the particle file name): a checkpoint only continues a run whose
+  // physics hash matches.
+  std::uint64_t physics_hash = 0;
+};
+
+// Reads and validates `file`. Throws InputError.
+RunConfig read_run_config(const std::filesystem::path& file);
+
+struct ParticleInput {
+  state::ParticleStore particles;
+  std::vector<std::string> where;  // "file:line" of the particle in each slot
+};
+
+// Reads the particle CSV named by the config (relative paths are relative to
+// the config file). Throws InputError naming file:line for a bad row.
+ParticleInput read_particle_file(const RunConfig& config);
+
+}  // namespace crushdem::io

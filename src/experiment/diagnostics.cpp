@@ -1,0 +1,200 @@
+#include "crushdem/experiment/diagnostics.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <limits>
+
+#include "crushdem/contact/contact_law.hpp"
+#include "crushdem/contact/contact_store.hpp"
+#include "crushdem/core/error.hpp"
+#include "crushdem/engine/simulation.hpp"
+#include "crushdem/state/particle_store.hpp"
+
+namespace crushdem::experiment {
+
+EscapeBox make_escape_box(const state::ParticleStore& p, double factor) {
+  Vec3 lo{HUGE_VAL, HUGE_VAL, HUGE_VAL};
+  Vec3 hi{-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+  double r_max = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    lo = {std::min(lo.x, p.x[i]), std::min(lo.y, p.y[i]), std::min(lo.z, p.z[i])};
+    hi = {std::max(hi.x, p.x[i]), std::max(hi.y, p.y[i]), std::max(hi.z, p.z[i])};
+    r_max = std::max(r_max, p.radius[i]);
+  }
+  if (p.empty()) {
+    return {{-HUGE_VAL, -HUGE_VAL, -HUGE_VAL}, {HUGE_VAL, HUGE_VAL, HUGE_VAL}};
+  }
+  const double half =
+      std::max({0.5 * (hi.x - lo.x), 0.5 * (hi.y - lo.y), 0.5 * (hi.z - lo.z), 2 * r_max});
+  const Vec3 centre = 0.5 * (lo + hi);
+  const Vec3 reach{factor * half, factor * half, factor * half};
+  return {centre - reach, centre + reach};
+}
+
+Diagnostics::Diagnostics(const engine::Simulation& sim)
+    : kernel_(contact::make_contact_kernel(sim.settings().contact)) {}
+
+Diagnostics::~Diagnostics() = default;
+
+StateDiagnostics Diagnostics::measure(const engine::Simulation& sim) const {
+  StateDiagnostics d;
+  const auto& p = sim.particles();
+  const auto& pairs = sim.pair_contacts();
+  const auto& walls = sim.wall_contacts();
+  d.kinetic_energy = sim.kinetic_energy();
+  d.contacts = sim.contact_count();
+  d.wall_contacts = sim.wall_contact_count();
+
+  // Each touching pair gets its own two scratch spheres, so that the force on
+  // scratch sphere 2q is that one contact's force.
+  std::vector<std::size_t> touching;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (pairs.touching(k)) {
+      touching.push_back(k);
+    }
+  }
+  const std::size_t m = touching.size();
+  state::ParticleStore scratch;
+  for (auto* a : {&scratch.x, &scratch.y, &scratch.z, &scratch.vx, &scratch.vy, &scratch.vz,
+                  &scratch.wx, &scratch.wy, &scratch.wz, &scratch.fx, &scratch.fy, &scratch.fz,
+                  &scratch.tx, &scratch.ty, &scratch.tz, &scratch.radius, &scratch.mass}) {
+    a->assign(2 * m, 0.0);
+  }
+  contact::PairContacts scratch_pairs;
+  scratch_pairs.stamp = 1;
+  for (std::size_t q = 0; q < m; ++q) {
+    const std::size_t k = touching[q];
+    const std::uint32_t ends[2] = {pairs.i[k], pairs.j[k]};
+    for (std::size_t e = 0; e < 2; ++e) {
+      const std::uint32_t s = ends[e];
+      const std::size_t t = 2 * q + e;
+      scratch.x[t] = p.x[s];
+      scratch.y[t] = p.y[s];
+      scratch.z[t] = p.z[s];
+      scratch.vx[t] = p.vx[s];
+      scratch.vy[t] = p.vy[s];
+      scratch.vz[t] = p.vz[s];
+      scratch.wx[t] = p.wx[s];
+      scratch.wy[t] = p.wy[s];
+      scratch.wz[t] = p.wz[s];
+      scratch.radius[t] = p.radius[s];
+      scratch.mass[t] = p.mass[s];
+    }
+    scratch_pairs.i.push_back(static_cast<std::uint32_t>(2 * q));
+    scratch_pairs.j.push_back(static_cast<std::uint32_t>(2 * q + 1));
+    scratch_pairs.key_i.push_back(pairs.key_i[k]);
+    scratch_pairs.key_j.push_back(pairs.key_j[k]);
+    scratch_pairs.sx.push_back(pairs.sx[k]);
+    scratch_pairs.sy.push_back(pairs.sy[k]);
+    scratch_pairs.sz.push_back(pairs.sz[k]);
+    scratch_pairs.contact_stamp.push_back(scratch_pairs.stamp);  // "touched before": spring kept
+  }
+  kernel_->pair_forces(scratch, scratch_pairs, 0.0, 1);
+
+  double contact_force_sum = 0;
+  std::size_t contact_forces = 0;
+  for (std::size_t q = 0; q < m; ++q) {
+    const std::size_t t = 2 * q;
+    contact_force_sum += std::sqrt(scratch.fx[t] * scratch.fx[t] + scratch.fy[t] * scratch.fy[t] +
+                                   scratch.fz[t] * scratch.fz[t]);
+    ++contact_forces;
+    const std::size_t k = touching[q];
+    const std::uint32_t a = pairs.i[k];
+    const std::uint32_t b = pairs.j[k];
+    const double dist =
+        std::sqrt((p.x[b] - p.x[a]) * (p.x[b] - p.x[a]) + (p.y[b] - p.y[a]) * (p.y[b] - p.y[a]) +
+                  (p.z[b] - p.z[a]) * (p.z[b] - p.z[a]));
+    const double overlap = p.radius[a] + p.radius[b] - dist;
+    d.max_overlap_rel = std::max(d.max_overlap_rel, overlap / std::min(p.radius[a], p.radius[b]));
+  }
+  d.wall_forces.assign(walls.walls.size(), Vec3{});
+  for (std::size_t e = 0; e < walls.size(); ++e) {
+    if (walls.touching[e] == 0) {
+      continue;
+    }
+    const Vec3 f{walls.fx[e], walls.fy[e], walls.fz[e]};
+    d.wall_forces[walls.wall[e]] += f;
+    contact_force_sum += norm(f);
+    ++contact_forces;
+    const std::uint32_t s = walls.slot[e];
+    const auto& wall = walls.walls[walls.wall[e]];
+    const double dist = dot(Vec3{p.x[s], p.y[s], p.z[s]} - wall.point, wall.normal);
+    d.max_overlap_rel = std::max(d.max_overlap_rel, (p.radius[s] - dist) / p.radius[s]);
+  }
+
+  double net_sum = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    net_sum += std::sqrt(p.fx[i] * p.fx[i] + p.fy[i] * p.fy[i] + p.fz[i] * p.fz[i]);
+  }
+  d.mean_unbalanced_force = p.empty() ? 0.0 : net_sum / static_cast<double>(p.size());
+  d.mean_contact_force =
+      contact_forces == 0 ? 0.0 : contact_force_sum / static_cast<double>(contact_forces);
+  d.unbalanced_force_ratio = d.mean_contact_force > 0
+                                 ? d.mean_unbalanced_force / d.mean_contact_force
+                                 : std::numeric_limits<double>::quiet_NaN();
+  return d;
+}
+
+std::vector<std::int64_t> coordination(const engine::Simulation& sim) {
+  const auto& pairs = sim.pair_contacts();
+  std::vector<std::int64_t> z(sim.particles().size(), 0);
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (pairs.touching(k)) {
+      ++z[pairs.i[k]];
+      ++z[pairs.j[k]];
+    }
+  }
+  return z;
+}
+
+std::uint64_t state_hash(const state::ParticleStore& p) {
+  std::uint64_t h = 14695981039346656037ull;
+  auto mix = [&h](std::uint64_t v) {
+    for (int b = 0; b < 8; ++b) {
+      h ^= (v >> (8 * b)) & 0xffu;
+      h *= 1099511628211ull;
+    }
+  };
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    mix(p.handle[i].key());
+    for (const auto* a : {&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.wx, &p.wy, &p.wz}) {
+      mix(std::bit_cast<std::uint64_t>((*a)[i]));
+    }
+  }
+  return h;
+}
+
+void check_state(const engine::Simulation& sim, const EscapeBox& box) {
+  const auto& p = sim.particles();
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const bool finite =
+        std::isfinite(p.x[i]) && std::isfinite(p.y[i]) && std::isfinite(p.z[i]) &&
+        std::isfinite(p.vx[i]) && std::isfinite(p.vy[i]) && std::isfinite(p.vz[i]) &&
+        std::isfinite(p.wx[i]) && std::isfinite(p.wy[i]) && std::isfinite(p.wz[i]) &&
+        std::isfinite(p.fx[i]) && std::isfinite(p.fy[i]) && std::isfinite(p.fz[i]) &&
+        std::isfinite(p.tx[i]) && std::isfinite(p.ty[i]) && std::isfinite(p.tz[i]);
+    if (!finite) {
+      throw RuntimeFault(fmt::format(
+          "step {}, t = {:.6g} s: particle id {} (slot {}) has a non-finite position, velocity "
+          "or force (x = ({:.6g}, {:.6g}, {:.6g}) m, F = ({:.6g}, {:.6g}, {:.6g}) N); the "
+          "timestep may be too large or the contact law unstable",
+          sim.step_count(), sim.time(), p.handle[i].key(), i, p.x[i], p.y[i], p.z[i], p.fx[i],
+          p.fy[i], p.fz[i]));
+    }
+    if (p.x[i] < box.lo.x || p.x[i] > box.hi.x || p.y[i] < box.lo.y || p.y[i] > box.hi.y ||
+        p.z[i] < box.lo.z || p.z[i] > box.hi.z) {
+      throw RuntimeFault(fmt::format(
+          "step {}, t = {:.6g} s: particle id {} (slot {}) at ({:.6g}, {:.6g}, {:.6g}) m with "
+          "velocity ({:.6g}, {:.6g}, {:.6g}) m/s left the bounding box [{:.6g}, {:.6g}] x "
+          "[{:.6g}, {:.6g}] x [{:.6g}, {:.6g}] m (simulation.escape_factor times the initial "
+          "extent): the assembly is not contained (missing wall?)",
+          sim.step_count(), sim.time(), p.handle[i].key(), i, p.x[i], p.y[i], p.z[i], p.vx[i],
+          p.vy[i], p.vz[i], box.lo.x, box.hi.x, box.lo.y, box.hi.y, box.lo.z, box.hi.z));
+    }
+  }
+}
+
+}  // namespace crushdem::experiment

@@ -1,0 +1,408 @@
+// Binary checkpoints (layout in checkpoint.hpp and docs/checkpoints.md).
+#include "crushdem/io/checkpoint.hpp"
+
+#include <fmt/format.h>
+
+#include <bit>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+
+#include "crushdem/core/error.hpp"
+#include "crushdem/engine/simulation.hpp"
+#include "crushdem/io/atomic_file.hpp"
+
+namespace crushdem::io {
+
+namespace {
+
+constexpr char magic[12] = {'C', 'R', 'U', 'S', 'H', 'D', 'E', 'M', 'C', 'K', 'P', 'T'};
+
+std::uint64_t fnv1a(const char* data, std::size_t n) {
+  std::uint64_t h = 14695981039346656037ull;
+  for (std::size_t k = 0; k < n; ++k) {
+    h ^= static_cast<unsigned char>(data[k]);
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+// Little-endian writer into a byte string.
+class Writer {
+ public:
+  void u8(std::uint8_t v) { bytes_.push_back(static_cast<char>(v)); }
+  void u32(std::uint32_t v) {
+    for (int b = 0; b < 4; ++b) {
+      u8(static_cast<std::uint8_t>(v >> (8 * b)));
+    }
+  }
+  void u64(std::uint64_t v) {
+    for (int b = 0; b < 8; ++b) {
+      u8(static_cast<std::uint8_t>(v >> (8 * b)));
+    }
+  }
+  void f64(double v) { u64(std::bit_cast<std::uint64_t>(v)); }
+  void vec3(const Vec3& v) {
+    f64(v.x);
+    f64(v.y);
+    f64(v.z);
+  }
+  void text(const std::string& s) {
+    u64(s.size());
+    bytes_ += s;
+  }
+  void raw(const char* data, std::size_t n) { bytes_.append(data, n); }
+  template <class T>
+  void array(const std::vector<T>& values) {
+    u64(values.size());
+    for (const T& v : values) {
+      if constexpr (std::is_same_v<T, double>) {
+        f64(v);
+      } else if constexpr (sizeof(T) == 8) {
+        u64(v);
+      } else if constexpr (sizeof(T) == 4) {
+        u32(v);
+      } else {
+        u8(v);
+      }
+    }
+  }
+  std::string& bytes() { return bytes_; }
+
+ private:
+  std::string bytes_;
+};
+
+class Reader {
+ public:
+  Reader(const std::string& bytes, std::string source)
+      : bytes_(bytes), source_(std::move(source)) {}
+
+  [[noreturn]] void corrupt(const std::string& what) const {
+    throw InputError(fmt::format("{}: not a usable crushdem checkpoint ({})", source_, what));
+  }
+  void need(std::size_t n) const {
+    if (bytes_.size() - pos_ < n) {
+      corrupt("truncated");
+    }
+  }
+  std::uint8_t u8() {
+    need(1);
+    return static_cast<std::uint8_t>(bytes_[pos_++]);
+  }
+  std::uint32_t u32() {
+    need(4);
+    std::uint32_t v = 0;
+    for (int b = 0; b < 4; ++b) {
+      v |= static_cast<std::uint32_t>(static_cast<unsigned char>(bytes_[pos_++])) << (8 * b);
+    }
+    return v;
+  }
+  std::uint64_t u64() {
+    need(8);
+    std::uint64_t v = 0;
+    for (int b = 0; b < 8; ++b) {
+      v |= static_cast<std::uint64_t>(static_cast<unsigned char>(bytes_[pos_++])) << (8 * b);
+    }
+    return v;
+  }
+  double f64() { return std::bit_cast<double>(u64()); }
+  Vec3 vec3() {
+    const double x = f64();
+    const double y = f64();
+    const double z = f64();
+    return {x, y, z};
+  }
+  std::uint64_t count(std::size_t element_size) {
+    const std::uint64_t n = u64();
+    if (n > (bytes_.size() - pos_) / element_size) {
+      corrupt("truncated");
+    }
+    return n;
+  }
+  std::string text() {
+    const std::uint64_t n = count(1);
+    std::string s = bytes_.substr(pos_, n);
+    pos_ += n;
+    return s;
+  }
+  template <class T>
+  std::vector<T> array() {
+    const std::uint64_t n = count(std::max<std::size_t>(1, sizeof(T)));
+    std::vector<T> values(n);
+    for (auto& v : values) {
+      if constexpr (std::is_same_v<T, double>) {
+        v = f64();
+      } else if constexpr (sizeof(T) == 8) {
+        v = u64();
+      } else if constexpr (sizeof(T) == 4) {
+        v = u32();
+      } else {
+        v = u8();
+      }
+    }
+    return values;
+  }
+  [[nodiscard]] std::size_t position() const { return pos_; }
+
+ private:
+  const std::string& bytes_;
+  std::string source_;
+  std::size_t pos_ = 0;
+};
+
+// The particle arrays in their fixed order (the format: append, never reorder).
+template <class Store, class F>
+void for_each_particle_array(Store& p, F&& f) {
+  for (auto* a : {&p.x,
+                  &p.y,
+                  &p.z,
+                  &p.vx,
+                  &p.vy,
+                  &p.vz,
+                  &p.wx,
+                  &p.wy,
+                  &p.wz,
+                  &p.fx,
+                  &p.fy,
+                  &p.fz,
+                  &p.tx,
+                  &p.ty,
+                  &p.tz,
+                  &p.radius,
+                  &p.mass,
+                  &p.moment,
+                  &p.inv_inertial_mass,
+                  &p.inv_inertial_moment}) {
+    f(*a);
+  }
+}
+
+}  // namespace
+
+Checkpoint capture_checkpoint(const engine::Simulation& sim, std::uint64_t config_hash) {
+  Checkpoint c;
+  c.config_hash = config_hash;
+  c.time = sim.time();
+  c.step = sim.step_count();
+  c.timestep = sim.timestep();
+  c.threads = static_cast<std::uint32_t>(sim.settings().threads);
+  c.particles = sim.particles();
+  const auto& pairs = sim.pair_contacts();
+  c.pairs.i = pairs.i;
+  c.pairs.j = pairs.j;
+  c.pairs.key_i = pairs.key_i;
+  c.pairs.key_j = pairs.key_j;
+  c.pairs.sx = pairs.sx;
+  c.pairs.sy = pairs.sy;
+  c.pairs.sz = pairs.sz;
+  c.pairs.contact_stamp = pairs.contact_stamp;
+  c.pairs.stamp = pairs.stamp;
+  c.walls = sim.wall_contacts();
+  return c;
+}
+
+void write_checkpoint(const std::filesystem::path& path, const Checkpoint& c) {
+  Writer w;
+  w.raw(magic, sizeof(magic));
+  w.u32(checkpoint_version);
+  w.u32(0);
+  w.u64(c.config_hash);
+  w.f64(c.time);
+  w.u64(c.step);
+  w.f64(c.timestep);
+  w.u32(c.threads);
+
+  const auto& p = c.particles;
+  w.u64(p.size());
+  for_each_particle_array(p, [&](const std::vector<double>& a) { w.array(a); });
+  w.u64(p.handle.size());
+  for (const auto& h : p.handle) {
+    w.u32(h.index);
+    w.u32(h.generation);
+  }
+  const auto& ids = p.id_map();
+  w.array(ids.slot_of_index);
+  w.array(ids.generation_of_index);
+  w.array(ids.free_indices);
+
+  const auto& pairs = c.pairs;
+  w.array(pairs.i);
+  w.array(pairs.j);
+  w.array(pairs.key_i);
+  w.array(pairs.key_j);
+  w.array(pairs.sx);
+  w.array(pairs.sy);
+  w.array(pairs.sz);
+  w.array(pairs.contact_stamp);
+  w.u32(pairs.stamp);
+
+  const auto& walls = c.walls;
+  w.u64(walls.walls.size());
+  for (const auto& wall : walls.walls) {
+    w.text(wall.name);
+    w.vec3(wall.point);
+    w.vec3(wall.normal);
+    w.vec3(wall.velocity);
+  }
+  w.array(walls.slot);
+  w.array(walls.wall);
+  w.array(walls.key);
+  for (const auto* a : {&walls.sx, &walls.sy, &walls.sz, &walls.fx, &walls.fy, &walls.fz}) {
+    w.array(*a);
+  }
+  w.array(walls.touching);
+
+  w.u64(c.attachments.size());
+  for (const auto& [name, text] : c.attachments) {
+    w.text(name);
+    w.text(text);
+  }
+  const std::uint64_t hash = fnv1a(w.bytes().data(), w.bytes().size());
+  w.u64(hash);
+  write_file_atomically(path, [&](std::ostream& out) {
+    out.write(w.bytes().data(), static_cast<std::streamsize>(w.bytes().size()));
+  });
+}
+
+Checkpoint read_checkpoint(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    throw InputError("command line", "checkpoint", path.string(), "a readable checkpoint file");
+  }
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  Reader r(bytes, path.string());
+  if (bytes.size() < sizeof(magic) + 16 || std::memcmp(bytes.data(), magic, sizeof(magic)) != 0) {
+    r.corrupt("no checkpoint header");
+  }
+  {
+    const std::size_t body = bytes.size() - 8;
+    std::uint64_t stored = 0;
+    for (int b = 0; b < 8; ++b) {
+      stored |= static_cast<std::uint64_t>(static_cast<unsigned char>(bytes[body + b])) << (8 * b);
+    }
+    if (stored != fnv1a(bytes.data(), body)) {
+      r.corrupt("checksum mismatch: truncated or damaged");
+    }
+  }
+  for (std::size_t k = 0; k < sizeof(magic); ++k) {
+    r.u8();
+  }
+  const std::uint32_t version = r.u32();
+  if (version != checkpoint_version) {
+    r.corrupt(
+        fmt::format("format version {}, this build reads version {}", version, checkpoint_version));
+  }
+  r.u32();
+  Checkpoint c;
+  c.config_hash = r.u64();
+  c.time = r.f64();
+  c.step = r.u64();
+  c.timestep = r.f64();
+  c.threads = r.u32();
+
+  auto& p = c.particles;
+  const std::uint64_t n = r.u64();
+  for_each_particle_array(p, [&](std::vector<double>& a) {
+    a = r.array<double>();
+    if (a.size() != n) {
+      r.corrupt("particle arrays of different lengths");
+    }
+  });
+  if (r.u64() != n) {
+    r.corrupt("particle handles");
+  }
+  p.handle.resize(n);
+  for (auto& h : p.handle) {
+    h.index = r.u32();
+    h.generation = r.u32();
+  }
+  state::ParticleStore::IdMap ids;
+  ids.slot_of_index = r.array<std::uint32_t>();
+  ids.generation_of_index = r.array<std::uint32_t>();
+  ids.free_indices = r.array<std::uint32_t>();
+  p.restore_id_map(std::move(ids));
+
+  auto& pairs = c.pairs;
+  pairs.i = r.array<std::uint32_t>();
+  pairs.j = r.array<std::uint32_t>();
+  pairs.key_i = r.array<std::uint64_t>();
+  pairs.key_j = r.array<std::uint64_t>();
+  pairs.sx = r.array<double>();
+  pairs.sy = r.array<double>();
+  pairs.sz = r.array<double>();
+  pairs.contact_stamp = r.array<std::uint32_t>();
+  pairs.stamp = r.u32();
+  const std::size_t np = pairs.i.size();
+  for (const std::size_t size :
+       {pairs.j.size(), pairs.key_i.size(), pairs.key_j.size(), pairs.sx.size(), pairs.sy.size(),
+        pairs.sz.size(), pairs.contact_stamp.size()}) {
+    if (size != np) {
+      r.corrupt("pair arrays of different lengths");
+    }
+  }
+  for (std::size_t k = 0; k < np; ++k) {
+    if (pairs.i[k] >= n || pairs.j[k] >= n) {
+      r.corrupt("pair slot out of range");
+    }
+  }
+
+  auto& walls = c.walls;
+  const std::uint64_t nw = r.count(8);
+  walls.walls.resize(nw);
+  for (auto& wall : walls.walls) {
+    wall.name = r.text();
+    wall.point = r.vec3();
+    wall.normal = r.vec3();
+    wall.velocity = r.vec3();
+  }
+  walls.slot = r.array<std::uint32_t>();
+  walls.wall = r.array<std::uint32_t>();
+  walls.key = r.array<std::uint64_t>();
+  for (auto* a : {&walls.sx, &walls.sy, &walls.sz, &walls.fx, &walls.fy, &walls.fz}) {
+    *a = r.array<double>();
+  }
+  walls.touching = r.array<std::uint8_t>();
+  const std::size_t ne = walls.slot.size();
+  for (const std::size_t size :
+       {walls.wall.size(), walls.key.size(), walls.sx.size(), walls.sy.size(), walls.sz.size(),
+        walls.fx.size(), walls.fy.size(), walls.fz.size(), walls.touching.size()}) {
+    if (size != ne) {
+      r.corrupt("wall contact arrays of different lengths");
+    }
+  }
+  for (std::size_t e = 0; e < ne; ++e) {
+    if (walls.slot[e] >= n || walls.wall[e] >= nw) {
+      r.corrupt("wall contact out of range");
+    }
+  }
+
+  const std::uint64_t na = r.count(16);
+  for (std::uint64_t k = 0; k < na; ++k) {
+    std::string name = r.text();
+    c.attachments[name] = r.text();
+  }
+  if (r.position() != bytes.size() - 8) {
+    r.corrupt("trailing data");
+  }
+  return c;
+}
+
+void restore_checkpoint(engine::Simulation& sim, Checkpoint c, const std::string& source) {
+  if (c.particles.size() != sim.particles().size()) {
+    throw InputError(source, "particles", std::to_string(c.particles.size()),
+                     fmt::format("{} particles (the simulation's)", sim.particles().size()));
+  }
+  if (c.walls.walls.size() != sim.wall_contacts().walls.size()) {
+    throw InputError(source, "walls", std::to_string(c.walls.walls.size()),
+                     fmt::format("{} walls (the config's)", sim.wall_contacts().walls.size()));
+  }
+  sim.particles() = std::move(c.particles);
+  sim.mutable_pair_contacts() = std::move(c.pairs);
+  sim.mutable_wall_contacts() = std::move(c.walls);
+  sim.restore_clock(c.time, c.step);
+  sim.mark_forces_valid();
+  sim.force_rebuild_next_step();
+}
+
+}  // namespace crushdem::io

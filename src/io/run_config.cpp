@@ -1,0 +1,543 @@
+// The run configuration reader (schema: docs/config.md).
+//
+// Each table is read by a Section that knows its allowed keys: unknown keys
+// are refused first (listing the allowed ones), then each key is type- and
+// range-checked where it is read. Messages name "file:line" of the offending
+// value and the full key path, e.g.
+//   "bed.toml:7: simulation.duration = '-1' is not allowed (allowed: a time > 0 [s])".
+#include "crushdem/io/run_config.hpp"
+
+#include <fmt/format.h>
+
+#include <toml++/toml.h>
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <sstream>
+
+#include "crushdem/contact/contact_law.hpp"
+#include "crushdem/core/error.hpp"
+#include "crushdem/io/csv.hpp"
+
+namespace crushdem::io {
+
+namespace {
+
+std::string joined(const std::vector<std::string>& items) {
+  std::string all;
+  for (const auto& s : items) {
+    all += all.empty() ? "" : ", ";
+    all += s;
+  }
+  return all;
+}
+
+std::string type_name(const toml::node& n) {
+  switch (n.type()) {
+    case toml::node_type::table:
+      return "a table";
+    case toml::node_type::array:
+      return "an array";
+    case toml::node_type::string:
+      return "a string";
+    case toml::node_type::integer:
+      return "an integer";
+    case toml::node_type::floating_point:
+      return "a number";
+    case toml::node_type::boolean:
+      return "a boolean";
+    default:
+      return "a date/time";
+  }
+}
+
+std::string shown(const toml::node& n) {
+  if (n.is_table()) {
+    return "(a table)";
+  }
+  std::string s;
+  if (const auto* str = n.as_string()) {
+    s = str->get();
+  } else if (const auto* f = n.as_floating_point()) {
+    s = fmt::format("{}", f->get());  // shortest round trip: 0.3, not 0.29999999999999999
+  } else {
+    std::ostringstream out;
+    n.visit([&](const auto& v) { out << v; });
+    s = out.str();
+  }
+  if (s.size() > 80) {
+    s = s.substr(0, 77) + "...";
+  }
+  return s;
+}
+
+// A table of the config with a fixed set of allowed keys.
+class Section {
+ public:
+  Section(const toml::table& table, std::string path, std::string file,
+          std::vector<std::string> allowed)
+      : table_(table),
+        path_(std::move(path)),
+        file_(std::move(file)),
+        allowed_(std::move(allowed)) {
+    for (const auto& [key, node] : table_) {
+      const std::string k(key.str());
+      if (std::find(allowed_.begin(), allowed_.end(), k) == allowed_.end()) {
+        throw InputError(where(node), full(k), shown(node),
+                         fmt::format("a key of [{}]: {}", path_, joined(allowed_)));
+      }
+    }
+  }
+
+  [[nodiscard]] std::string full(const std::string& key) const { return path_ + "." + key; }
+  [[nodiscard]] std::string where(const toml::node& n) const {
+    const auto line = n.source().begin.line;
+    return line > 0 ? fmt::format("{}:{}", file_, line) : file_;
+  }
+  [[nodiscard]] const toml::node* find(const std::string& key) const { return table_.get(key); }
+  [[nodiscard]] bool has(const std::string& key) const { return find(key) != nullptr; }
+
+  [[noreturn]] void fail(const std::string& key, const toml::node& n,
+                         const std::string& allowed) const {
+    throw InputError(where(n), full(key), shown(n), allowed);
+  }
+
+  // A number (integer or float) satisfying `ok`; nullopt when absent.
+  std::optional<double> number(const std::string& key, const std::string& allowed,
+                               const std::function<bool(double)>& ok) const {
+    const toml::node* n = find(key);
+    if (n == nullptr) {
+      return std::nullopt;
+    }
+    double v = 0;
+    if (const auto* f = n->as_floating_point()) {
+      v = f->get();
+    } else if (const auto* i = n->as_integer()) {
+      v = static_cast<double>(i->get());
+    } else {
+      fail(key, *n, allowed + ", given " + type_name(*n));
+    }
+    if (!std::isfinite(v) || !ok(v)) {
+      fail(key, *n, allowed);
+    }
+    return v;
+  }
+  void number_into(double& out, const std::string& key, const std::string& allowed,
+                   const std::function<bool(double)>& ok) const {
+    if (auto v = number(key, allowed, ok)) {
+      out = *v;
+    }
+  }
+
+  std::optional<std::int64_t> integer(const std::string& key, const std::string& allowed,
+                                      const std::function<bool(std::int64_t)>& ok) const {
+    const toml::node* n = find(key);
+    if (n == nullptr) {
+      return std::nullopt;
+    }
+    const auto* i = n->as_integer();
+    if (i == nullptr) {
+      fail(key, *n, allowed + ", given " + type_name(*n));
+    }
+    if (!ok(i->get())) {
+      fail(key, *n, allowed);
+    }
+    return i->get();
+  }
+
+  std::optional<bool> boolean(const std::string& key) const {
+    const toml::node* n = find(key);
+    if (n == nullptr) {
+      return std::nullopt;
+    }
+    const auto* b = n->as_boolean();
+    if (b == nullptr) {
+      fail(key, *n, "true or false, given " + type_name(*n));
+    }
+    return b->get();
+  }
+
+  std::optional<std::string> string(const std::string& key, const std::string& allowed) const {
+    const toml::node* n = find(key);
+    if (n == nullptr) {
+      return std::nullopt;
+    }
+    const auto* s = n->as_string();
+    if (s == nullptr) {
+      fail(key, *n, allowed + ", given " + type_name(*n));
+    }
+    return s->get();
+  }
+
+  std::optional<Vec3> vector3(const std::string& key, const std::string& allowed) const {
+    const toml::node* n = find(key);
+    if (n == nullptr) {
+      return std::nullopt;
+    }
+    const auto* a = n->as_array();
+    if (a == nullptr || a->size() != 3) {
+      fail(key, *n, allowed);
+    }
+    std::array<double, 3> c{};
+    for (std::size_t k = 0; k < 3; ++k) {
+      const toml::node& e = *a->get(k);
+      if (const auto* f = e.as_floating_point()) {
+        c[k] = f->get();
+      } else if (const auto* i = e.as_integer()) {
+        c[k] = static_cast<double>(i->get());
+      } else {
+        fail(key, *n, allowed);
+      }
+      if (!std::isfinite(c[k])) {
+        fail(key, *n, allowed);
+      }
+    }
+    return Vec3{c[0], c[1], c[2]};
+  }
+
+ private:
+  const toml::table& table_;
+  std::string path_;
+  std::string file_;
+  std::vector<std::string> allowed_;
+};
+
+const toml::table* sub_table(const toml::table& root, const std::string& name,
+                             const std::string& file) {
+  const toml::node* n = root.get(name);
+  if (n == nullptr) {
+    return nullptr;
+  }
+  if (!n->is_table()) {
+    const auto line = n->source().begin.line;
+    throw InputError(fmt::format("{}:{}", file, line), name, shown(*n),
+                     fmt::format("a table [{}]", name));
+  }
+  return n->as_table();
+}
+
+auto positive = [](double v) { return v > 0; };
+auto non_negative = [](double v) { return v >= 0; };
+
+// The keys of each law (laws registered later but not listed here accept all).
+std::vector<std::string> contact_keys(const std::string& law) {
+  if (law == "linear") {
+    return {"law",
+            "friction",
+            "normal_stiffness",
+            "effective_modulus",
+            "tangential_stiffness",
+            "stiffness_ratio",
+            "normal_damping",
+            "restitution"};
+  }
+  if (law == "hertz_mindlin") {
+    return {"law", "friction", "restitution", "shear_modulus", "poisson_ratio"};
+  }
+  return {"law",
+          "friction",
+          "normal_stiffness",
+          "effective_modulus",
+          "tangential_stiffness",
+          "stiffness_ratio",
+          "normal_damping",
+          "restitution",
+          "shear_modulus",
+          "poisson_ratio"};
+}
+
+void read_simulation(const toml::table& t, const std::string& file, RunConfig& c) {
+  const Section s(t, "simulation", file,
+                  {"duration", "steps", "timestep", "safety_factor", "density_scaling", "gravity",
+                   "local_damping", "neighbour_skin", "threads", "seed", "escape_factor"});
+  auto& sim = c.simulation;
+  c.duration = s.number("duration", "a simulated time > 0 [s]", positive);
+  if (auto steps =
+          s.integer("steps", "a number of steps >= 1", [](std::int64_t v) { return v >= 1; })) {
+    c.steps = static_cast<std::uint64_t>(*steps);
+  }
+  if (c.duration && c.steps) {
+    throw InputError(s.where(*s.find("steps")), "simulation.duration / simulation.steps",
+                     "both given", "exactly one of the two");
+  }
+  s.number_into(sim.time.timestep, "timestep", "a time step >= 0 [s] (0: automatic)", non_negative);
+  s.number_into(sim.time.safety_factor, "safety_factor", "a fraction in (0, 1]",
+                [](double v) { return v > 0 && v <= 1; });
+  if (auto b = s.boolean("density_scaling")) {
+    sim.time.density_scaling = *b;
+  }
+  if (auto g = s.vector3("gravity", "an array of 3 finite numbers [m/s^2]")) {
+    sim.gravity = *g;
+  }
+  s.number_into(sim.local_damping, "local_damping", "alpha in [0, 1)",
+                [](double v) { return v >= 0 && v < 1; });
+  s.number_into(sim.neighbour_skin, "neighbour_skin", "a length >= 0 [m] (0: automatic)",
+                non_negative);
+  if (auto th = s.integer("threads", "an integer from 1 to 256",
+                          [](std::int64_t v) { return v >= 1 && v <= 256; })) {
+    sim.threads = static_cast<int>(*th);
+  }
+  if (auto seed = s.integer("seed", "an integer >= 0", [](std::int64_t v) { return v >= 0; })) {
+    c.seed = static_cast<std::uint64_t>(*seed);
+  }
+  s.number_into(c.escape_factor, "escape_factor", "a factor > 1 [-]",
+                [](double v) { return v > 1; });
+}
+
+void read_particles(const toml::table& t, const std::string& file, RunConfig& c) {
+  const Section s(t, "particles", file, {"file", "density", "overlap_tolerance"});
+  auto name = s.string("file", "a CSV file with columns x,y,z,r (relative to the config file)");
+  if (!name || name->empty()) {
+    throw InputError(file, "particles.file", name ? "" : "(missing)",
+                     "a CSV file with columns x,y,z,r [m] (relative to the config file)");
+  }
+  c.particles.file = *name;
+  s.number_into(c.particles.density, "density", "a density > 0 [kg/m^3]", positive);
+  s.number_into(c.particles.overlap_tolerance, "overlap_tolerance",
+                "a fraction >= 0 of the smaller radius", non_negative);
+}
+
+void read_contact(const toml::table& t, const std::string& file, RunConfig& c) {
+  auto& law = c.simulation.contact;
+  if (const toml::node* n = t.get("law")) {
+    const auto* str = n->as_string();
+    const auto names = contact::contact_law_names();
+    const auto line = n->source().begin.line;
+    if (str == nullptr || std::find(names.begin(), names.end(), str->get()) == names.end()) {
+      throw InputError(fmt::format("{}:{}", file, line), "contact.law", shown(*n),
+                       "one of the registered laws: " + joined(names));
+    }
+    law.law = str->get();
+  }
+  const Section s(t, "contact", file, contact_keys(law.law));
+  s.number_into(law.friction, "friction", "a friction coefficient >= 0", non_negative);
+  s.number_into(law.normal_stiffness, "normal_stiffness", "a stiffness > 0 [N/m]", positive);
+  s.number_into(law.effective_modulus, "effective_modulus", "a modulus > 0 [Pa]", positive);
+  s.number_into(law.tangential_stiffness, "tangential_stiffness",
+                "a stiffness >= 0 [N/m] (0: normal stiffness / stiffness_ratio)", non_negative);
+  s.number_into(law.stiffness_ratio, "stiffness_ratio", "a ratio k_n / k_t > 0", positive);
+  s.number_into(law.normal_damping, "normal_damping", "a damping coefficient >= 0 [N s/m]",
+                non_negative);
+  s.number_into(law.restitution, "restitution",
+                "a restitution coefficient in (0, 1], or 0 for none",
+                [](double v) { return v >= 0 && v <= 1; });
+  s.number_into(law.shear_modulus, "shear_modulus", "a shear modulus > 0 [Pa]", positive);
+  s.number_into(law.poisson_ratio, "poisson_ratio", "a Poisson ratio in (-1, 0.5)",
+                [](double v) { return v > -1 && v < 0.5; });
+}
+
+bool valid_wall_name(const std::string& name) {
+  return !name.empty() && std::all_of(name.begin(), name.end(), [](char ch) {
+    return (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z') || (ch >= '0' && ch <= '9') ||
+           ch == '_';
+  });
+}
+
+void read_walls(const toml::node& node, const std::string& file, RunConfig& c) {
+  const auto* walls = node.as_array();
+  if (walls == nullptr || !walls->is_array_of_tables()) {
+    throw InputError(fmt::format("{}:{}", file, node.source().begin.line), "walls", shown(node),
+                     "an array of tables [[walls]]");
+  }
+  for (std::size_t w = 0; w < walls->size(); ++w) {
+    const std::string path = fmt::format("walls[{}]", w);
+    const Section s(*walls->get(w)->as_table(), path, file,
+                    {"name", "point", "normal", "velocity"});
+    boundary::PlaneWall wall;
+    wall.name =
+        s.string("name", "a name of letters, digits and _").value_or(fmt::format("wall{}", w));
+    if (!valid_wall_name(wall.name)) {
+      s.fail("name", *s.find("name"), "a name of letters, digits and _ (used in column names)");
+    }
+    for (const auto& other : c.simulation.walls) {
+      if (other.name == wall.name) {
+        throw InputError(file, s.full("name"), wall.name, "a name not used by another wall");
+      }
+    }
+    const std::string vec_allowed = "an array of 3 finite numbers";
+    auto point = s.vector3("point", vec_allowed + " [m]");
+    auto normal = s.vector3("normal", vec_allowed + ", not all zero [-]");
+    if (!point || !normal) {
+      throw InputError(file, s.full(point ? "normal" : "point"), "(missing)",
+                       vec_allowed + (point ? " (the unit normal into the domain)"
+                                            : " (a point on the plane) [m]"));
+    }
+    const double len = norm(*normal);
+    if (!(len > 0)) {
+      s.fail("normal", *s.find("normal"), vec_allowed + ", not all zero [-]");
+    }
+    wall.point = *point;
+    wall.normal = *normal * (1.0 / len);
+    wall.velocity = s.vector3("velocity", vec_allowed + " [m/s]").value_or(Vec3{});
+    c.simulation.walls.push_back(wall);
+  }
+}
+
+void read_output(const toml::table& t, const std::string& file, RunConfig& c) {
+  const Section s(t, "output", file,
+                  {"directory", "state_interval", "snapshot_interval", "checkpoint_interval",
+                   "progress_interval", "keep_checkpoints"});
+  auto& o = c.output;
+  if (auto dir = s.string("directory", "a directory (relative to the config file)")) {
+    if (dir->empty()) {
+      s.fail("directory", *s.find("directory"), "a non-empty directory name");
+    }
+    o.directory = *dir;
+  }
+  o.state_interval = s.number("state_interval", "a time > 0 [s]", positive);
+  o.snapshot_interval =
+      s.number("snapshot_interval", "a time >= 0 [s] (0: no snapshots)", non_negative);
+  o.checkpoint_interval =
+      s.number("checkpoint_interval", "a time >= 0 [s] (0: no checkpoints)", non_negative);
+  s.number_into(o.progress_interval, "progress_interval",
+                "a wall-clock time >= 0 [s] (0: no progress lines)", non_negative);
+  if (auto keep = s.integer("keep_checkpoints", "an integer >= 0 (0: all)",
+                            [](std::int64_t v) { return v >= 0 && v < 1'000'000; })) {
+    o.keep_checkpoints = static_cast<int>(*keep);
+  }
+}
+
+// FNV-1a, 64 bit.
+std::uint64_t fnv1a(const std::string& text) {
+  std::uint64_t h = 14695981039346656037ull;
+  for (unsigned char ch : text) {
+    h ^= ch;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+std::uint64_t physics_hash(const RunConfig& c) {
+  const auto& s = c.simulation;
+  const auto& k = s.contact;
+  std::string text = fmt::format(
+      "dt={:a} sf={:a} ds={} g={:a},{:a},{:a} alpha={:a} skin={:a} seed={} esc={:a} rho={:a} "
+      "law={} mu={:a} kn={:a} E={:a} kt={:a} kr={:a} cn={:a} e={:a} G={:a} nu={:a}",
+      s.time.timestep, s.time.safety_factor, s.time.density_scaling, s.gravity.x, s.gravity.y,
+      s.gravity.z, s.local_damping, s.neighbour_skin, c.seed, c.escape_factor, c.particles.density,
+      k.law, k.friction, k.normal_stiffness, k.effective_modulus, k.tangential_stiffness,
+      k.stiffness_ratio, k.normal_damping, k.restitution, k.shear_modulus, k.poisson_ratio);
+  for (const auto& w : s.walls) {
+    text += fmt::format(" wall={} n={:a},{:a},{:a} v={:a},{:a},{:a}", w.name, w.normal.x,
+                        w.normal.y, w.normal.z, w.velocity.x, w.velocity.y, w.velocity.z);
+  }
+  return fnv1a(text);
+}
+
+}  // namespace
+
+RunConfig read_run_config(const std::filesystem::path& file) {
+  const std::string name = file.string();
+  std::ifstream in(file, std::ios::binary);
+  if (!in) {
+    throw InputError("command line", "CONFIG", name, "a readable TOML file");
+  }
+  RunConfig c;
+  c.source = file;
+  c.text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  toml::table root;
+  try {
+    root = toml::parse(c.text, name);
+  } catch (const toml::parse_error& e) {
+    throw InputError(fmt::format("{}:{}:{}: not valid TOML: {}", name, e.source().begin.line,
+                                 e.source().begin.column, e.description()));
+  }
+  const std::vector<std::string> tables{"simulation", "particles", "contact", "walls", "output"};
+  for (const auto& [key, node] : root) {
+    const std::string k(key.str());
+    if (std::find(tables.begin(), tables.end(), k) == tables.end()) {
+      throw InputError(fmt::format("{}:{}", name, node.source().begin.line), k, shown(node),
+                       "the tables [simulation], [particles], [contact], [[walls]], [output]");
+    }
+  }
+  const toml::table* sim = sub_table(root, "simulation", name);
+  if (sim == nullptr) {
+    throw InputError(name, "simulation", "(missing)",
+                     "a table [simulation] with duration [s] or steps");
+  }
+  read_simulation(*sim, name, c);
+  if (!c.duration && !c.steps) {
+    throw InputError(name, "simulation.duration", "(missing)",
+                     "a simulated time > 0 [s] (or simulation.steps)");
+  }
+  const toml::table* particles = sub_table(root, "particles", name);
+  if (particles == nullptr) {
+    throw InputError(name, "particles", "(missing)", "a table [particles] with file = \"...csv\"");
+  }
+  read_particles(*particles, name, c);
+  if (const toml::table* contact = sub_table(root, "contact", name)) {
+    read_contact(*contact, name, c);
+  }
+  if (const toml::node* walls = root.get("walls")) {
+    read_walls(*walls, name, c);
+  }
+  if (const toml::table* output = sub_table(root, "output", name)) {
+    read_output(*output, name, c);
+  }
+  // Cross-key rules of the law (exactly one stiffness, ...), before any work.
+  contact::validate_contact_law(c.simulation.contact, name);
+
+  const std::filesystem::path base = file.parent_path();
+  if (c.particles.file.is_relative()) {
+    c.particles.file = base / c.particles.file;
+  }
+  if (c.output.directory.empty()) {
+    c.output.directory = base / "runs" / file.stem();
+  } else if (c.output.directory.is_relative()) {
+    c.output.directory = base / c.output.directory;
+  }
+  c.physics_hash = physics_hash(c);
+  return c;
+}
+
+ParticleInput read_particle_file(const RunConfig& config) {
+  const auto& file = config.particles.file;
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file, ec)) {
+    throw InputError(config.source.string(), "particles.file", file.string(),
+                     "an existing CSV file with columns x,y,z,r [m]");
+  }
+  std::vector<CsvColumnSpec> spec{{"x"}, {"y"}, {"z"}, {"r", CsvValue::positive}};
+  for (const char* v : {"vx", "vy", "vz", "wx", "wy", "wz"}) {
+    spec.push_back({v, CsvValue::finite, false});
+  }
+  const CsvTable table = read_csv(file, spec);
+  if (table.rows() == 0) {
+    throw InputError(file.string(), "rows", "0", "at least one particle");
+  }
+  auto optional = [&](const char* column) -> const std::vector<double>* {
+    return table.has(column) ? &table.column(column) : nullptr;
+  };
+  const auto* vx = optional("vx");
+  const auto* vy = optional("vy");
+  const auto* vz = optional("vz");
+  const auto* wx = optional("wx");
+  const auto* wy = optional("wy");
+  const auto* wz = optional("wz");
+  ParticleInput input;
+  const auto& x = table.column("x");
+  const auto& y = table.column("y");
+  const auto& z = table.column("z");
+  const auto& r = table.column("r");
+  for (std::size_t i = 0; i < table.rows(); ++i) {
+    auto at = [i](const std::vector<double>* col) { return col != nullptr ? (*col)[i] : 0.0; };
+    input.particles.add({.x = x[i],
+                         .y = y[i],
+                         .z = z[i],
+                         .vx = at(vx),
+                         .vy = at(vy),
+                         .vz = at(vz),
+                         .wx = at(wx),
+                         .wy = at(wy),
+                         .wz = at(wz),
+                         .radius = r[i],
+                         .density = config.particles.density});
+    input.where.push_back(table.where(i));
+  }
+  return input;
+}
+
+}  // namespace crushdem::io

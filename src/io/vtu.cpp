@@ -1,0 +1,151 @@
+#include "crushdem/io/vtu.hpp"
+
+#include <fmt/format.h>
+
+#include <bit>
+#include <cstring>
+#include <ostream>
+#include <stdexcept>
+
+#include "crushdem/io/atomic_file.hpp"
+
+namespace crushdem::io {
+
+static_assert(std::endian::native == std::endian::little,
+              "the raw VTK encoding below writes host bytes and declares LittleEndian");
+
+namespace {
+
+struct Block {
+  std::string xml_open;  // the <DataArray ...> tag up to offset="
+  std::vector<char> bytes;
+};
+
+template <class T>
+std::vector<char> raw(const std::vector<T>& values) {
+  std::vector<char> bytes(sizeof(std::uint64_t) + values.size() * sizeof(T));
+  const std::uint64_t size = values.size() * sizeof(T);
+  std::memcpy(bytes.data(), &size, sizeof(size));
+  if (!values.empty()) {
+    std::memcpy(bytes.data() + sizeof(size), values.data(), size);
+  }
+  return bytes;
+}
+
+std::string xml_escaped(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+void write_vertex_vtu(const std::filesystem::path& path, const std::vector<double>& x,
+                      const std::vector<double>& y, const std::vector<double>& z,
+                      const std::vector<VtuArray>& point_data) {
+  const std::size_t n = x.size();
+  if (y.size() != n || z.size() != n) {
+    throw std::invalid_argument("write_vertex_vtu: coordinate arrays differ in length");
+  }
+  std::vector<double> points(3 * n);
+  std::vector<std::int64_t> connectivity(n);
+  std::vector<std::int64_t> offsets(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    points[3 * i] = x[i];
+    points[3 * i + 1] = y[i];
+    points[3 * i + 2] = z[i];
+    connectivity[i] = static_cast<std::int64_t>(i);
+    offsets[i] = static_cast<std::int64_t>(i + 1);
+  }
+  const std::vector<std::uint8_t> types(n, 1);  // VTK_VERTEX
+
+  std::vector<Block> data;
+  for (const auto& a : point_data) {
+    const bool is_float = !a.float64.empty() || a.int64.empty();
+    const std::size_t count = is_float ? a.float64.size() : a.int64.size();
+    if (a.components < 1 || count != n * static_cast<std::size_t>(a.components)) {
+      throw std::invalid_argument(
+          fmt::format("write_vertex_vtu: array '{}' has {} values for {} points of {} components",
+                      a.name, count, n, a.components));
+    }
+    data.push_back({fmt::format("<DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" "
+                                "format=\"appended\" offset=\"",
+                                is_float ? "Float64" : "Int64", xml_escaped(a.name), a.components),
+                    is_float ? raw(a.float64) : raw(a.int64)});
+  }
+  const Block point_block{
+      "<DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" "
+      "format=\"appended\" offset=\"",
+      raw(points)};
+  const Block conn_block{
+      "<DataArray type=\"Int64\" Name=\"connectivity\" format=\"appended\" offset=\"",
+      raw(connectivity)};
+  const Block off_block{"<DataArray type=\"Int64\" Name=\"offsets\" format=\"appended\" offset=\"",
+                        raw(offsets)};
+  const Block type_block{"<DataArray type=\"UInt8\" Name=\"types\" format=\"appended\" offset=\"",
+                         raw(types)};
+
+  write_file_atomically(path, [&](std::ostream& out) {
+    std::size_t offset = 0;
+    auto tag = [&](const Block& b) {
+      out << "        " << b.xml_open << offset << "\"/>\n";
+      offset += b.bytes.size();
+    };
+    out << "<?xml version=\"1.0\"?>\n"
+           "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" "
+           "header_type=\"UInt64\">\n"
+           "  <UnstructuredGrid>\n"
+        << "    <Piece NumberOfPoints=\"" << n << "\" NumberOfCells=\"" << n << "\">\n"
+        << "      <PointData>\n";
+    for (const auto& b : data) {
+      tag(b);
+    }
+    out << "      </PointData>\n      <Points>\n";
+    tag(point_block);
+    out << "      </Points>\n      <Cells>\n";
+    tag(conn_block);
+    tag(off_block);
+    tag(type_block);
+    out << "      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n"
+           "  <AppendedData encoding=\"raw\">\n   _";
+    for (const auto& b : data) {
+      out.write(b.bytes.data(), static_cast<std::streamsize>(b.bytes.size()));
+    }
+    for (const Block* b : {&point_block, &conn_block, &off_block, &type_block}) {
+      out.write(b->bytes.data(), static_cast<std::streamsize>(b->bytes.size()));
+    }
+    out << "\n  </AppendedData>\n</VTKFile>\n";
+  });
+}
+
+void write_pvd(const std::filesystem::path& path, const std::vector<PvdEntry>& entries) {
+  write_file_atomically(path, [&](std::ostream& out) {
+    out << "<?xml version=\"1.0\"?>\n"
+           "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n"
+           "  <Collection>\n";
+    for (const auto& e : entries) {
+      out << fmt::format("    <DataSet timestep=\"{:.17g}\" group=\"\" part=\"0\" file=\"{}\"/>\n",
+                         e.time, xml_escaped(e.file));
+    }
+    out << "  </Collection>\n</VTKFile>\n";
+  });
+}
+
+}  // namespace crushdem::io

@@ -1,0 +1,244 @@
+// `crushdem run` as a user runs it: config errors (exit 2, no outputs), the
+// run directory's files, and a runtime fault (exit 1, last checkpoint kept).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <regex>
+#include <string>
+#include <vector>
+
+#include "../experiment/run_fixture.hpp"
+#include "cli_test_util.hpp"
+
+namespace fs = std::filesystem;
+using crushdem::test::read_text;
+using crushdem::test::run_crushdem;
+using crushdem::test::write_text;
+
+namespace {
+
+// A case directory with a valid bed (bed.csv) and the config text.
+struct Case {
+  fs::path dir;
+  fs::path config;
+  fs::path out;
+};
+
+Case make_case(const std::string& name, const std::string& config_text, int spheres = 60) {
+  Case c;
+  c.dir = crushdem::test::fresh_directory("run_" + name);
+  crushdem::test::write_bed_csv(c.dir / "bed.csv", spheres, 3);
+  c.config = c.dir / "config.toml";
+  c.out = c.dir / "out";
+  write_text(c.config, config_text);
+  return c;
+}
+
+std::string with_output(std::string text, const std::string& out = "out") {
+  // Every case writes into <case>/out (relative to the config).
+  text.replace(text.find("[output]\n"), 9, "[output]\ndirectory = \"" + out + "\"\n");
+  return text;
+}
+
+std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  const auto at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) {
+    text.replace(at, from.size(), to);
+  }
+  return text;
+}
+
+const std::string base = with_output(crushdem::test::bed_config(1, 300));
+
+// Runs a bad config: exit code 2, the message contains every `expected`
+// fragment, and no run directory was created.
+void expect_input_error(const std::string& name, const std::string& config,
+                        const std::vector<std::string>& expected,
+                        const std::function<void(const Case&)>& prepare = {}) {
+  const Case c = make_case(name, config);
+  if (prepare) {
+    prepare(c);
+  }
+  const auto r = run_crushdem("run " + c.config.string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  for (const auto& e : expected) {
+    EXPECT_NE(r.output.find(e), std::string::npos) << "missing '" << e << "' in:\n" << r.output;
+  }
+  EXPECT_FALSE(fs::exists(c.out)) << name << ": outputs were written";
+}
+
+TEST(CliRun, UnknownKeyIsAnErrorListingTheAllowedKeys) {
+  expect_input_error("unknown_key", replaced(base, "local_damping", "local_dumping"),
+                     {"config.toml:", "simulation.local_dumping", "duration", "local_damping"});
+}
+
+TEST(CliRun, UnknownTableIsAnError) {
+  expect_input_error("unknown_table", base + "[solver]\niterations = 3\n",
+                     {"solver", "[simulation]", "[[walls]]"});
+}
+
+TEST(CliRun, UnknownContactLawListsTheRegisteredLaws) {
+  expect_input_error("unknown_law", replaced(base, "law = \"linear\"", "law = \"hooke\""),
+                     {"contact.law", "hooke", "linear", "hertz_mindlin"});
+}
+
+TEST(CliRun, KeyOfAnotherLawIsAnError) {
+  expect_input_error("other_law_key",
+                     replaced(base, "stiffness_ratio = 1.5", "shear_modulus = 1e9"),
+                     {"contact.shear_modulus", "normal_stiffness"});
+}
+
+TEST(CliRun, WrongTypeIsAnError) {
+  expect_input_error("wrong_type", replaced(base, "threads = 1", "threads = \"two\""),
+                     {"simulation.threads", "two", "a string"});
+}
+
+TEST(CliRun, NegativeDensityIsAnError) {
+  expect_input_error("negative_density", replaced(base, "density = 2650", "density = -2650"),
+                     {"particles.density", "-2650", "> 0"});
+}
+
+TEST(CliRun, MissingParticleFileIsAnError) {
+  expect_input_error("missing_file", replaced(base, "bed.csv", "nowhere.csv"),
+                     {"particles.file", "nowhere.csv"});
+}
+
+TEST(CliRun, NanInTheParticleFileNamesTheLine) {
+  expect_input_error("nan_csv", base, {"bed.csv:4", "nan"}, [](const Case& c) {
+    std::string csv = read_text(c.dir / "bed.csv");
+    // Line 4 of the file (header = line 1): its x becomes nan.
+    std::size_t at = 0;
+    for (int line = 1; line < 4; ++line) {
+      at = csv.find('\n', at) + 1;
+    }
+    csv.replace(at, csv.find(',', at) - at, "nan");
+    write_text(c.dir / "bed.csv", csv);
+  });
+}
+
+TEST(CliRun, InitialOverlapBeyondToleranceIsAnError) {
+  expect_input_error("overlap", base, {"bed.csv:2", "bed.csv:3", "overlap_tolerance"},
+                     [](const Case& c) {
+                       std::ofstream out(c.dir / "bed.csv");
+                       out << "x,y,z,r\n0.005,0.005,0.005,0.001\n0.0065,0.005,0.005,0.001\n";
+                     });
+}
+
+TEST(CliRun, TimestepAboveTheCriticalOneIsAnError) {
+  expect_input_error("timestep", replaced(base, "timestep = 1e-6", "timestep = 1e-3"),
+                     {"simulation.timestep", "critical timestep"});
+}
+
+TEST(CliRun, TomlSyntaxErrorNamesTheLine) {
+  expect_input_error("syntax", "[simulation]\nsteps = = 3\n", {"config.toml:2", "TOML"});
+}
+
+TEST(CliRun, WritesTheRunDirectory) {
+  const Case c = make_case("outputs", base);
+  const auto r = run_crushdem("run " + c.config.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("steps/s"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("contact_forces"), std::string::npos) << r.output;  // the profile
+
+  EXPECT_EQ(read_text(c.out / "config.toml"), read_text(c.config));
+  const std::string states = read_text(c.out / "states.csv");
+  const std::string header = states.substr(0, states.find('\n'));
+  EXPECT_EQ(header,
+            "step,time,kinetic_energy,contacts,wall_contacts,max_overlap_rel,"
+            "unbalanced_force_ratio,floor_fx,floor_fy,floor_fz,x_lo_fx,x_lo_fy,x_lo_fz,"
+            "x_hi_fx,x_hi_fy,x_hi_fz,y_lo_fx,y_lo_fy,y_lo_fz,y_hi_fx,y_hi_fy,y_hi_fz,"
+            "lid_fx,lid_fy,lid_fz");
+  // 300 steps, a row every 1e-4 s = 100 steps.
+  EXPECT_EQ(std::count(states.begin(), states.end(), '\n'), 4);
+  EXPECT_EQ(states.find("\n100,"), header.size());
+
+  // The PVD lists every snapshot (t = 0 and step 300, the end), each a VTU file.
+  const std::string pvd = read_text(c.out / "snapshots.pvd");
+  const std::regex dataset(
+      "<DataSet timestep=\"([^\"]+)\" group=\"\" part=\"0\" file=\"([^\"]+)\"/>");
+  std::size_t listed = 0;
+  for (auto it = std::sregex_iterator(pvd.begin(), pvd.end(), dataset);
+       it != std::sregex_iterator(); ++it) {
+    ++listed;
+    const fs::path vtu = c.out / (*it)[2].str();
+    ASSERT_TRUE(fs::exists(vtu)) << vtu;
+    const std::string head = read_text(vtu).substr(0, 400);
+    EXPECT_NE(head.find("type=\"UnstructuredGrid\""), std::string::npos);
+    EXPECT_NE(head.find("NumberOfPoints=\"60\""), std::string::npos);
+  }
+  EXPECT_EQ(listed, 2u);
+  EXPECT_EQ(static_cast<std::size_t>(std::distance(fs::directory_iterator(c.out / "snapshots"),
+                                                   fs::directory_iterator())),
+            listed);
+  const std::string vtu = read_text(c.out / "snapshots/step-000000000300.vtu");
+  for (const char* array :
+       {"Name=\"radius\"", "Name=\"velocity\" NumberOfComponents=\"3\"",
+        "Name=\"angular_velocity\"", "Name=\"id\"", "Name=\"coordination\"", "Name=\"types\""}) {
+    EXPECT_NE(vtu.find(array), std::string::npos) << array;
+  }
+  const std::string summary = read_text(c.out / "summary.json");
+  for (const char* key : {"\"status\": \"completed\"", "\"steps\": 300", "\"critical_timestep\"",
+                          "\"particle_steps_per_s\"", "\"stage_seconds\"", "\"contact_forces\"",
+                          "\"state_hash\"", "\"unbalanced_force_ratio\""}) {
+    EXPECT_NE(summary.find(key), std::string::npos) << key << " in " << summary;
+  }
+  EXPECT_TRUE(fs::exists(c.out / "checkpoints/step-000000000300.ckpt"));
+  for (const auto& entry : fs::recursive_directory_iterator(c.out)) {
+    EXPECT_NE(entry.path().extension(), ".tmp") << entry.path();
+  }
+
+  // A second run into the same directory is refused without --force ...
+  const auto again = run_crushdem("run " + c.config.string());
+  EXPECT_EQ(again.exit_code, 2) << again.output;
+  EXPECT_NE(again.output.find("--force"), std::string::npos) << again.output;
+  // ... and --resume of a finished run has nothing left to do but succeeds.
+  const auto resumed = run_crushdem("run " + c.config.string() + " --resume --quiet");
+  EXPECT_EQ(resumed.exit_code, 0) << resumed.output;
+}
+
+TEST(CliRun, AnEscapedSphereStopsTheRunAndKeepsTheLastCheckpoint) {
+  const Case c = make_case("escape", "", 8);
+  // Eight spheres, no walls, no gravity; one leaves at 1000 m/s. The bounding
+  // box is 100 x the initial extent (about +-0.2 m), crossed after ~200 steps.
+  {
+    std::ofstream out(c.dir / "bed.csv");
+    out << "x,y,z,r,vx\n";
+    for (int k = 0; k < 8; ++k) {
+      out << 0.0028 * (k % 2) << ',' << 0.0028 * ((k / 2) % 2) << ',' << 0.0028 * (k / 4)
+          << ",0.001," << (k == 5 ? 1000 : 0) << '\n';
+    }
+  }
+  write_text(c.config,
+             "[simulation]\nsteps = 1000\ntimestep = 1e-6\ngravity = [0, 0, 0]\n"
+             "[particles]\nfile = \"bed.csv\"\n"
+             "[contact]\nnormal_stiffness = 1e4\n"
+             "[output]\ndirectory = \"out\"\nstate_interval = 1e-5\ncheckpoint_interval = 5e-5\n"
+             "snapshot_interval = 0\nkeep_checkpoints = 2\n");
+  const auto r = run_crushdem("run " + c.config.string());
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("runtime fault"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("left the bounding box"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("last good checkpoint"), std::string::npos) << r.output;
+  // Crossing 0.2 m at 1000 m/s takes ~199 steps, found at the state check of
+  // step 200, before that step's checkpoint: those of 100 and 150 are kept.
+  EXPECT_NE(r.output.find("step 200,"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(c.out / "checkpoints/step-000000000200.ckpt"));
+  EXPECT_TRUE(fs::exists(c.out / "checkpoints/step-000000000150.ckpt"));
+  EXPECT_TRUE(fs::exists(c.out / "checkpoints/step-000000000100.ckpt"));
+  EXPECT_FALSE(fs::exists(c.out / "checkpoints/step-000000000050.ckpt"));  // pruned (keep 2)
+  const std::string summary = read_text(c.out / "summary.json");
+  EXPECT_NE(summary.find("\"status\": \"runtime_fault\""), std::string::npos) << summary;
+  EXPECT_NE(summary.find("step-000000000150.ckpt"), std::string::npos) << summary;
+  const std::string states = read_text(c.out / "states.csv");
+  EXPECT_NE(states.find("\n190,"), std::string::npos);
+  EXPECT_EQ(states.find("\n200,"), std::string::npos);
+  for (const auto& entry : fs::recursive_directory_iterator(c.out)) {
+    EXPECT_NE(entry.path().extension(), ".tmp") << entry.path();
+  }
+}
+
+}  // namespace

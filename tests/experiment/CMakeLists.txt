@@ -1,0 +1,1 @@
+crushdem_add_test(test_run_driver SOURCES test_run_driver.cpp LIBS crushdem_experiment)

@@ -1,0 +1,2 @@
+crushdem_add_test(test_mass_properties SOURCES test_mass_properties.cpp LIBS crushdem_geometry)
+crushdem_add_test(test_shape_template SOURCES test_shape_template.cpp LIBS crushdem_geometry)
