@@ -183,8 +183,6 @@ void Simulation::run(std::uint64_t steps) {
 }
 
 void Simulation::update_neighbours() {
-  const contact::SphereView view{particles_.x.data(), particles_.y.data(), particles_.z.data(),
-                                 particles_.radius.data(), particles_.size()};
   // Verlet criterion: the list holds every pair with a gap below the skin, so it
   // stays valid while no sphere (max_displacement2_, tracked in the drift) and
   // no wall has moved more than half the skin since the build.
@@ -195,7 +193,12 @@ void Simulation::update_neighbours() {
   }
   if (force_rebuild_ || walls_moved || half_skin <= 0 || x_ref_.size() != particles_.size() ||
       max_displacement2_ > half_skin * half_skin) {
-    broad_phase_->build(view);
+    if (settings_.spatial_sort) {
+      sort_spatially();  // reallocates the arrays: take the view afterwards
+    }
+    broad_phase_->build(contact::SphereView{particles_.x.data(), particles_.y.data(),
+                                            particles_.z.data(), particles_.radius.data(),
+                                            particles_.size()});
     pairs_.reset(broad_phase_->pairs(), particles_);
     walls_.reset(particles_, settings_.neighbour_skin);
     std::fill(wall_shift_.begin(), wall_shift_.end(), 0.0);
@@ -205,6 +208,53 @@ void Simulation::update_neighbours() {
     max_displacement2_ = 0;
     force_rebuild_ = false;
   }
+}
+
+// Slots in Morton (Z-curve) order of the positions, so that spheres that touch
+// are close in memory; done at every rebuild (rebuilds are rare, and doing it
+// at each one keeps a restarted run identical to an uninterrupted one). History
+// follows by handle key, so nothing else changes.
+void Simulation::sort_spatially() {
+  auto& p = particles_;
+  const std::size_t n = p.size();
+  if (n < 2) {
+    return;
+  }
+  double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL};
+  double hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+  for (std::size_t i = 0; i < n; ++i) {
+    const double c[3] = {p.x[i], p.y[i], p.z[i]};
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], c[a]);
+      hi[a] = std::max(hi[a], c[a]);
+    }
+  }
+  const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], 1e-300});
+  auto spread = [](std::uint64_t v) {
+    v &= 0x1fffff;
+    v = (v | v << 32) & 0x1f00000000ffffULL;
+    v = (v | v << 16) & 0x1f0000ff0000ffULL;
+    v = (v | v << 8) & 0x100f00f00f00f00fULL;
+    v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+    v = (v | v << 2) & 0x1249249249249249ULL;
+    return v;
+  };
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const double c[3] = {p.x[i], p.y[i], p.z[i]};
+    std::uint64_t key = 0;
+    for (int a = 0; a < 3; ++a) {
+      const auto cell = static_cast<std::uint64_t>((c[a] - lo[a]) / extent * 2097151.0);
+      key |= spread(cell) << a;
+    }
+    keyed[i] = {key, static_cast<std::uint32_t>(i)};
+  }
+  std::sort(keyed.begin(), keyed.end());
+  std::vector<std::uint32_t> order(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    order[i] = keyed[i].second;
+  }
+  p.permute(order);
 }
 
 namespace {

@@ -83,6 +83,24 @@ std::optional<std::uint32_t> ParticleStore::slot_of(ParticleHandle h) const {
   return ids_.slot_of_index[h.index];
 }
 
+void ParticleStore::permute(const std::vector<std::uint32_t>& order) {
+  assert(order.size() == size());
+  std::vector<double> scratch(size());
+  for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &wx, &wy, &wz, &fx, &fy, &fz, &tx, &ty, &tz, &radius,
+                  &mass, &moment, &inv_inertial_mass, &inv_inertial_moment}) {
+    for (std::size_t s = 0; s < order.size(); ++s) {
+      scratch[s] = (*v)[order[s]];
+    }
+    v->swap(scratch);
+  }
+  std::vector<ParticleHandle> handles(size());
+  for (std::size_t s = 0; s < order.size(); ++s) {
+    handles[s] = handle[order[s]];
+    ids_.slot_of_index[handles[s].index] = static_cast<std::uint32_t>(s);
+  }
+  handle.swap(handles);
+}
+
 void ParticleStore::clear_forces() {
   std::fill(fx.begin(), fx.end(), 0.0);
   std::fill(fy.begin(), fy.end(), 0.0);

@@ -186,3 +186,25 @@ TEST(DensityScaling, InertiaIsRaisedButWeightStaysReal) {
                           fall.time();
   EXPECT_NEAR(fall.particles().vz[0], expected, 1e-9 * std::abs(expected));
 }
+
+TEST(SpatialSort, ReorderedSlotsFollowTheSameTrajectories) {
+  // With slots re-sorted at every rebuild the same spheres (found by handle)
+  // follow the same trajectories to rounding: only the summation order changes.
+  SimulationSettings sorted = bed_settings(1);
+  sorted.spatial_sort = true;
+  Simulation a(bed_settings(1), bed_particles(9));
+  Simulation b(sorted, bed_particles(9));
+  a.run(5000);
+  b.run(5000);
+  ASSERT_GT(b.broad_phase().builds(), 1u);
+  bool moved = false;
+  for (std::size_t s = 0; s < a.particles().size(); ++s) {
+    const auto h = a.particles().handle[s];
+    const auto t = b.particles().slot_of(h);
+    ASSERT_TRUE(t.has_value());
+    moved = moved || *t != s;
+    EXPECT_NEAR(a.particles().z[s], b.particles().z[*t], 1e-10);
+    EXPECT_NEAR(a.particles().vz[s], b.particles().vz[*t], 1e-7);
+  }
+  EXPECT_TRUE(moved);
+}

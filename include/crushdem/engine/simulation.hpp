@@ -45,6 +45,7 @@ struct SimulationSettings {
   double local_damping = 0;     // Cundall's non-viscous damping alpha [-], in [0, 1)
   double neighbour_skin = 0;    // [m] Verlet skin; 0: a quarter of the smallest diameter
   int threads = 1;              // OpenMP threads, >= 1
+  bool spatial_sort = false;    // re-sort slots in Morton order at each rebuild (see docs/physics.md)
   contact::ContactLawSettings contact;
   std::vector<boundary::PlaneWall> walls;
 };
@@ -112,6 +113,7 @@ private:
   void kick_drift_and_clear(double half_dt);
   void finish_forces_and_kick(double half_dt);
   void apply_density_scaling();
+  void sort_spatially();
 
   SimulationSettings settings_;
   state::ParticleStore particles_;

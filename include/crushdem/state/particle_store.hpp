@@ -68,6 +68,11 @@ public:
 
   void clear_forces();
 
+  // Reorders the slots: new slot s holds the particle of old slot order[s]
+  // (order is a permutation). Handles stay valid; used to keep slots in spatial
+  // order so that neighbours sit close in memory.
+  void permute(const std::vector<std::uint32_t>& order);
+
   // Raw access for checkpoints: the id map and its free list.
   struct IdMap {
     std::vector<std::uint32_t> slot_of_index;  // invalid_index when free
