@@ -205,15 +205,13 @@ public:
           if (it == cells_.end()) {
             continue;
           }
-          for (std::uint32_t id : it->second) {
-            const double dx = p.x[id] - x;
-            const double dy = p.y[id] - y;
-            const double dz = p.z[id] - z;
-            const double scale = tolerance * std::min(r, p.radius[id]);
-            if (std::sqrt(dx * dx + dy * dy + dz * dz) <= scale &&
-                std::abs(p.radius[id] - r) <= scale) {
-              return id;
-            }
+          const std::uint32_t id = it->second;
+          const double dx = p.x[id] - x;
+          const double dy = p.y[id] - y;
+          const double dz = p.z[id] - z;
+          const double scale = tolerance * std::min(r, p.radius[id]);
+          if (std::sqrt(dx * dx + dy * dy + dz * dz) <= scale && std::abs(p.radius[id] - r) <= scale) {
+            return id;
           }
         }
       }
@@ -221,12 +219,15 @@ public:
     return 0;
   }
 
+  // One sphere per cell: distinct spheres' centres are at least the smaller
+  // radius apart, far more than a cell.
   void insert(double x, double y, double z, std::uint32_t id) {
-    cells_[Key{static_cast<std::int64_t>(std::floor(x / cell_)),
-               static_cast<std::int64_t>(std::floor(y / cell_)),
-               static_cast<std::int64_t>(std::floor(z / cell_))}]
-        .push_back(id);
+    cells_.emplace(Key{static_cast<std::int64_t>(std::floor(x / cell_)),
+                       static_cast<std::int64_t>(std::floor(y / cell_)),
+                       static_cast<std::int64_t>(std::floor(z / cell_))},
+                   id);
   }
+  void reserve(std::size_t n) { cells_.reserve(n); }
 
 private:
   struct Key {
@@ -242,7 +243,7 @@ private:
     }
   };
   double cell_;
-  std::unordered_map<Key, std::vector<std::uint32_t>, KeyHash> cells_;
+  std::unordered_map<Key, std::uint32_t, KeyHash> cells_;
 };
 
 bool adjacent(const ApollonianPacking& p, std::uint32_t a, std::uint32_t b) {
@@ -418,6 +419,15 @@ private:
     return {id, true};
   }
 
+  void reserve_spheres(std::size_t n) {
+    for (auto* v : {&packing_.x, &packing_.y, &packing_.z, &packing_.radius}) {
+      v->reserve(n);
+    }
+    packing_.descartes.reserve(n);
+    packing_.generation.reserve(n);
+    packing_.neighbours.reserve(n);
+  }
+
   bool over_cap(std::size_t more) const {
     return settings_.max_spheres > 0 &&
            packing_.particle_count() + more > settings_.max_spheres;
@@ -443,6 +453,8 @@ private:
       return false;
     }
     const auto first_new = static_cast<std::uint32_t>(packing_.radius.size());
+    centres_.reserve(packing_.radius.size() + voids.size());
+    reserve_spheres(packing_.radius.size() + voids.size());
     for (const Void& v : voids) {
       const auto [id, is_new] = add_or_find(filling(packing_, v), generation);
       if (!is_new) {
@@ -553,24 +565,17 @@ private:
                            " (numerical breakdown; lower --tangency-tolerance?)");
       }
     }
-    std::vector<std::uint32_t> touched;
+    // Older spheres' lists stay sorted without a sort: their old entries are all
+    // below first_new, and new spheres are appended in increasing id order.
     for (std::uint32_t s = first_new; s < end; ++s) {
       auto& list = found[s - first_new];
-      packing_.neighbours[s] = list;
       report.cross_branch_contacts += list.size() >= 4 ? list.size() - 4 : 0;
       for (std::uint32_t t : list) {
         if (t < first_new) {
           packing_.neighbours[t].push_back(s);
-          touched.push_back(t);
         }
       }
-    }
-    std::sort(touched.begin(), touched.end());
-    touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
-#pragma omp parallel for schedule(dynamic, 64)
-    for (std::int64_t n = 0; n < static_cast<std::int64_t>(touched.size()); ++n) {
-      auto& list = packing_.neighbours[touched[n]];
-      std::sort(list.begin(), list.end());
+      packing_.neighbours[s] = std::move(list);
     }
   }
 
