@@ -72,9 +72,13 @@ inline Vec3 tangential_force(double& sx, double& sy, double& sz, const Vec3& n, 
   return ft;
 }
 
-// Pair forces. Thread 0 accumulates straight into the particles' force and
-// torque arrays (which the caller has zeroed); thread t > 0 into
-// pairs.per_thread[t] (zeroed by the caller after use).
+// Pair forces, into the particles' force and torque arrays (zeroed by the
+// caller). Thread t takes the t-th static block of the candidates, sorted by
+// (i, j): its first sphere slot is S_t, and later threads only ever write slots
+// >= S_{t+1} (their i, and j > i, start there). So thread t writes slots below
+// S_{t+1} directly and slots from S_{t+1} on into pairs.per_thread[t]
+// ([lo, hi] records the range); the caller adds those buffers in thread order.
+// No two threads write the same memory and the summation order is fixed.
 //
 // Two passes per thread over its static share of the candidates: pass 1 only
 // reads positions and appends the overlapping candidates (branch-free); pass 2
@@ -94,18 +98,20 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
 #pragma omp parallel num_threads(threads)
   {
     const int t = omp_get_thread_num();
+    const int nt = omp_get_num_threads();
     ForceAccumulator& acc = pairs.per_thread[static_cast<std::size_t>(t)];
-    if (t > 0 && acc.fx.size() != n_particles) {
+    const std::uint32_t* __restrict pi = pairs.i.data();
+    const std::int64_t k_begin = n_pairs * t / nt;
+    const std::int64_t k_end = n_pairs * (t + 1) / nt;
+    const std::size_t own_end = k_end < n_pairs ? pi[k_end] : n_particles;
+    if (own_end < n_particles && acc.fx.size() != n_particles) {
       acc.resize_and_clear(n_particles);
     }
     // Raw pointers in locals, so that no store can make the compiler reload them.
-    double* __restrict fx = t == 0 ? p.fx.data() : acc.fx.data();
-    double* __restrict fy = t == 0 ? p.fy.data() : acc.fy.data();
-    double* __restrict fz = t == 0 ? p.fz.data() : acc.fz.data();
-    double* __restrict tx = t == 0 ? p.tx.data() : acc.tx.data();
-    double* __restrict ty = t == 0 ? p.ty.data() : acc.ty.data();
-    double* __restrict tz = t == 0 ? p.tz.data() : acc.tz.data();
-    const std::uint32_t* __restrict pi = pairs.i.data();
+    double* const direct[6] = {p.fx.data(), p.fy.data(), p.fz.data(),
+                               p.tx.data(), p.ty.data(), p.tz.data()};
+    double* const buffer[6] = {acc.fx.data(), acc.fy.data(), acc.fz.data(),
+                               acc.tx.data(), acc.ty.data(), acc.tz.data()};
     const std::uint32_t* __restrict pj = pairs.j.data();
     const double* __restrict x = p.x.data();
     const double* __restrict y = p.y.data();
@@ -129,10 +135,7 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
     }
     std::uint32_t* __restrict active = active_list.data();
     std::size_t active_count = 0;
-    std::size_t lo = n_particles;
-    std::size_t hi = 0;
-#pragma omp for schedule(static) nowait
-    for (std::int64_t k = 0; k < n_pairs; ++k) {
+    for (std::int64_t k = k_begin; k < k_end; ++k) {
       const std::uint32_t a = pi[k];
       const std::uint32_t b = pj[k];
       const double dx = x[b] - x[a];
@@ -142,14 +145,12 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
       active[active_count] = static_cast<std::uint32_t>(k);
       active_count += dx * dx + dy * dy + dz * dz < rsum * rsum ? 1 : 0;
     }
-    if (active_count > 0) {  // pairs are sorted by i, and j > i
-      lo = pi[active[0]];
-      for (std::size_t m = 0; m < active_count; ++m) {
-        hi = std::max<std::size_t>(hi, pj[active[m]]);
-      }
+    std::size_t hi = 0;
+    for (std::size_t m = 0; m < active_count; ++m) {
+      hi = std::max<std::size_t>(hi, pj[active[m]]);
     }
-    acc.lo = lo;
-    acc.hi = hi;
+    acc.lo = own_end;  // empty when this thread buffered nothing
+    acc.hi = own_end < n_particles ? hi : 0;
     for (std::size_t m = 0; m < active_count; ++m) {
       const std::uint32_t k = active[m];
       const std::uint32_t a = pi[k];
@@ -176,18 +177,20 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
                                        law.friction * r.normal_force, dt);
       const Vec3 f = ft - r.normal_force * n;
       const Vec3 c = cross(n, ft);
-      fx[a] += f.x;
-      fy[a] += f.y;
-      fz[a] += f.z;
-      fx[b] -= f.x;
-      fy[b] -= f.y;
-      fz[b] -= f.z;
-      tx[a] += ra * c.x;
-      ty[a] += ra * c.y;
-      tz[a] += ra * c.z;
-      tx[b] += rb * c.x;
-      ty[b] += rb * c.y;
-      tz[b] += rb * c.z;
+      double* const* to_a = a < own_end ? direct : buffer;
+      double* const* to_b = b < own_end ? direct : buffer;
+      to_a[0][a] += f.x;
+      to_a[1][a] += f.y;
+      to_a[2][a] += f.z;
+      to_a[3][a] += ra * c.x;
+      to_a[4][a] += ra * c.y;
+      to_a[5][a] += ra * c.z;
+      to_b[0][b] -= f.x;
+      to_b[1][b] -= f.y;
+      to_b[2][b] -= f.z;
+      to_b[3][b] += rb * c.x;
+      to_b[4][b] += rb * c.y;
+      to_b[5][b] += rb * c.z;
     }
   }
 }

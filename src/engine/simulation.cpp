@@ -333,7 +333,7 @@ void Simulation::kick_drift_and_clear(double half_dt) {
   }
 }
 
-// Second half: add the other threads' pair sums in thread order (and clear
+// Second half: add the threads' buffered pair sums in thread order (and clear
 // them), add gravity on the real mass (density scaling leaves the weight
 // unchanged), then v += (dt/2) F / m.
 void Simulation::finish_forces_and_kick(double half_dt) {
@@ -345,7 +345,7 @@ void Simulation::finish_forces_and_kick(double half_dt) {
   const std::size_t extra = acc.size();
 #pragma omp parallel for schedule(static) num_threads(settings_.threads)
   for (std::int64_t i = 0; i < n; ++i) {
-    for (std::size_t t = 1; t < extra; ++t) {
+    for (std::size_t t = 0; t < extra; ++t) {
       auto& a = acc[t];
       const auto slot = static_cast<std::size_t>(i);
       if (slot < a.lo || slot > a.hi) {
