@@ -24,6 +24,7 @@
 #include <cmath>
 #include <span>
 #include <string>
+#include <type_traits>
 
 #include "crushdem/contact/contact_law.hpp"
 #include "crushdem/contact/contact_store.hpp"
@@ -151,46 +152,56 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
     }
     acc.lo = own_end;  // empty when this thread buffered nothing
     acc.hi = own_end < n_particles ? hi : 0;
-    for (std::size_t m = 0; m < active_count; ++m) {
-      const std::uint32_t k = active[m];
-      const std::uint32_t a = pi[k];
-      const std::uint32_t b = pj[k];
-      const double dx = x[b] - x[a];
-      const double dy = y[b] - y[a];
-      const double dz = z[b] - z[a];
-      const double ra = rad[a];
-      const double rb = rad[b];
-      const double d2 = dx * dx + dy * dy + dz * dz;
-      const double inv_d = 1.0 / std::sqrt(d2);
-      const double d = d2 * inv_d;
-      const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
-      const Vec3 w_lever{ra * wx[a] + rb * wx[b], ra * wy[a] + rb * wy[b], ra * wz[a] + rb * wz[b]};
-      const Vec3 vc = Vec3{vx[a] - vx[b], vy[a] - vy[b], vz[a] - vz[b]} + cross(w_lever, n);
-      const double vn = dot(vc, n);
-      const Vec3 vt = vc - vn * n;
-      const NormalResponse r = law.normal(ContactState{ra + rb - d, vn, ra, rb, mass[a], mass[b]});
-      if (stamp[k] != previous) {  // a new contact: its spring starts at zero
-        sx[k] = sy[k] = sz[k] = 0;
+    // The last thread (and a single one) writes only its own slots: a loop
+    // without the destination choice.
+    auto evaluate = [&](auto buffered) {
+      constexpr bool kBuffered = decltype(buffered)::value;
+      for (std::size_t m = 0; m < active_count; ++m) {
+        const std::uint32_t k = active[m];
+        const std::uint32_t a = pi[k];
+        const std::uint32_t b = pj[k];
+        const double dx = x[b] - x[a];
+        const double dy = y[b] - y[a];
+        const double dz = z[b] - z[a];
+        const double ra = rad[a];
+        const double rb = rad[b];
+        const double d2 = dx * dx + dy * dy + dz * dz;
+        const double inv_d = 1.0 / std::sqrt(d2);
+        const double d = d2 * inv_d;
+        const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
+        const Vec3 w_lever{ra * wx[a] + rb * wx[b], ra * wy[a] + rb * wy[b], ra * wz[a] + rb * wz[b]};
+        const Vec3 vc = Vec3{vx[a] - vx[b], vy[a] - vy[b], vz[a] - vz[b]} + cross(w_lever, n);
+        const double vn = dot(vc, n);
+        const Vec3 vt = vc - vn * n;
+        const NormalResponse r = law.normal(ContactState{ra + rb - d, vn, ra, rb, mass[a], mass[b]});
+        if (stamp[k] != previous) {  // a new contact: its spring starts at zero
+          sx[k] = sy[k] = sz[k] = 0;
+        }
+        stamp[k] = current;
+        const Vec3 ft = tangential_force(sx[k], sy[k], sz[k], n, vt, r.tangential_stiffness,
+                                         law.friction * r.normal_force, dt);
+        const Vec3 f = ft - r.normal_force * n;
+        const Vec3 c = cross(n, ft);
+        double* const* to_a = kBuffered && a >= own_end ? buffer : direct;
+        double* const* to_b = kBuffered && b >= own_end ? buffer : direct;
+        to_a[0][a] += f.x;
+        to_a[1][a] += f.y;
+        to_a[2][a] += f.z;
+        to_a[3][a] += ra * c.x;
+        to_a[4][a] += ra * c.y;
+        to_a[5][a] += ra * c.z;
+        to_b[0][b] -= f.x;
+        to_b[1][b] -= f.y;
+        to_b[2][b] -= f.z;
+        to_b[3][b] += rb * c.x;
+        to_b[4][b] += rb * c.y;
+        to_b[5][b] += rb * c.z;
       }
-      stamp[k] = current;
-      const Vec3 ft = tangential_force(sx[k], sy[k], sz[k], n, vt, r.tangential_stiffness,
-                                       law.friction * r.normal_force, dt);
-      const Vec3 f = ft - r.normal_force * n;
-      const Vec3 c = cross(n, ft);
-      double* const* to_a = a < own_end ? direct : buffer;
-      double* const* to_b = b < own_end ? direct : buffer;
-      to_a[0][a] += f.x;
-      to_a[1][a] += f.y;
-      to_a[2][a] += f.z;
-      to_a[3][a] += ra * c.x;
-      to_a[4][a] += ra * c.y;
-      to_a[5][a] += ra * c.z;
-      to_b[0][b] -= f.x;
-      to_b[1][b] -= f.y;
-      to_b[2][b] -= f.z;
-      to_b[3][b] += rb * c.x;
-      to_b[4][b] += rb * c.y;
-      to_b[5][b] += rb * c.z;
+    };
+    if (own_end < n_particles) {
+      evaluate(std::true_type{});
+    } else {
+      evaluate(std::false_type{});
     }
   }
 }
