@@ -20,7 +20,7 @@
 #include "crushdem/analysis/packing_analysis.hpp"
 #include "crushdem/core/error.hpp"
 #include "crushdem/io/atomic_file.hpp"
-#include "crushdem/io/vtk.hpp"
+#include "crushdem/io/vtu.hpp"
 #include "crushdem/packing/apollonian.hpp"
 
 namespace crushdem::cli {
@@ -353,11 +353,11 @@ void run(const ApollonianOptions& o) {
     std::vector<double> x(packing.x.begin() + 1, packing.x.end());
     std::vector<double> y(packing.y.begin() + 1, packing.y.end());
     std::vector<double> z(packing.z.begin() + 1, packing.z.end());
-    io::PointArray radius{"radius", {packing.radius.begin() + 1, packing.radius.end()}, {}};
-    io::PointArray diameter{"diameter", set.diameter, {}};
-    io::PointArray id{"id", {}, std::vector<std::int64_t>(n)};
-    io::PointArray iteration{"iteration", {}, std::vector<std::int64_t>(n)};
-    io::PointArray coordination{"coordination", {}, std::vector<std::int64_t>(n)};
+    io::VtuArray radius{"radius", 1, {packing.radius.begin() + 1, packing.radius.end()}, {}};
+    io::VtuArray diameter{"diameter", 1, set.diameter, {}};
+    io::VtuArray id{"id", 1, {}, std::vector<std::int64_t>(n)};
+    io::VtuArray iteration{"iteration", 1, {}, std::vector<std::int64_t>(n)};
+    io::VtuArray coordination{"coordination", 1, {}, std::vector<std::int64_t>(n)};
     const an::Coordination z_per = an::coordination(n, contacts);
     for (std::size_t i = 0; i < n; ++i) {
       id.int64[i] = static_cast<std::int64_t>(i);

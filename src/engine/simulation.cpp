@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "crushdem/core/error.hpp"
+#include "crushdem/core/morton.hpp"
 
 namespace crushdem::engine {
 
@@ -230,24 +231,11 @@ void Simulation::sort_spatially() {
     }
   }
   const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], 1e-300});
-  auto spread = [](std::uint64_t v) {
-    v &= 0x1fffff;
-    v = (v | v << 32) & 0x1f00000000ffffULL;
-    v = (v | v << 16) & 0x1f0000ff0000ffULL;
-    v = (v | v << 8) & 0x100f00f00f00f00fULL;
-    v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
-    v = (v | v << 2) & 0x1249249249249249ULL;
-    return v;
-  };
   std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const double c[3] = {p.x[i], p.y[i], p.z[i]};
-    std::uint64_t key = 0;
-    for (int a = 0; a < 3; ++a) {
-      const auto cell = static_cast<std::uint64_t>((c[a] - lo[a]) / extent * 2097151.0);
-      key |= spread(cell) << a;
-    }
-    keyed[i] = {key, static_cast<std::uint32_t>(i)};
+    keyed[i] = {morton_key((p.x[i] - lo[0]) / extent, (p.y[i] - lo[1]) / extent,
+                           (p.z[i] - lo[2]) / extent),
+                static_cast<std::uint32_t>(i)};
   }
   std::sort(keyed.begin(), keyed.end());
   std::vector<std::uint32_t> order(n);

@@ -57,32 +57,33 @@ std::string xml_escaped(const std::string& s) {
 
 }  // namespace
 
-void write_vertex_vtu(const std::filesystem::path& path, const std::vector<double>& x,
-                      const std::vector<double>& y, const std::vector<double>& z,
-                      const std::vector<VtuArray>& point_data) {
+namespace {
+
+// One VTK XML file in the appended raw encoding: the point data, the points,
+// and one topology section (`topology` = "Verts" for PolyData, "Cells" for an
+// UnstructuredGrid) holding the given blocks.
+void write_appended(const std::filesystem::path& path, const char* writer, const char* file_type,
+                    const std::string& piece_attributes, const std::vector<double>& x,
+                    const std::vector<double>& y, const std::vector<double>& z,
+                    const std::vector<VtuArray>& point_data, const char* topology,
+                    const std::vector<Block>& topology_blocks) {
   const std::size_t n = x.size();
   if (y.size() != n || z.size() != n) {
-    throw std::invalid_argument("write_vertex_vtu: coordinate arrays differ in length");
+    throw std::invalid_argument(std::string(writer) + ": coordinate arrays differ in length");
   }
   std::vector<double> points(3 * n);
-  std::vector<std::int64_t> connectivity(n);
-  std::vector<std::int64_t> offsets(n);
   for (std::size_t i = 0; i < n; ++i) {
     points[3 * i] = x[i];
     points[3 * i + 1] = y[i];
     points[3 * i + 2] = z[i];
-    connectivity[i] = static_cast<std::int64_t>(i);
-    offsets[i] = static_cast<std::int64_t>(i + 1);
   }
-  const std::vector<std::uint8_t> types(n, 1);  // VTK_VERTEX
-
   std::vector<Block> data;
   for (const auto& a : point_data) {
     const bool is_float = !a.float64.empty() || a.int64.empty();
     const std::size_t count = is_float ? a.float64.size() : a.int64.size();
     if (a.components < 1 || count != n * static_cast<std::size_t>(a.components)) {
       throw std::invalid_argument(
-          fmt::format("write_vertex_vtu: array '{}' has {} values for {} points of {} components",
+          fmt::format("{}: array '{}' has {} values for {} points of {} components", writer,
                       a.name, count, n, a.components));
     }
     data.push_back({fmt::format("<DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" "
@@ -94,13 +95,6 @@ void write_vertex_vtu(const std::filesystem::path& path, const std::vector<doubl
       "<DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" "
       "format=\"appended\" offset=\"",
       raw(points)};
-  const Block conn_block{
-      "<DataArray type=\"Int64\" Name=\"connectivity\" format=\"appended\" offset=\"",
-      raw(connectivity)};
-  const Block off_block{"<DataArray type=\"Int64\" Name=\"offsets\" format=\"appended\" offset=\"",
-                        raw(offsets)};
-  const Block type_block{"<DataArray type=\"UInt8\" Name=\"types\" format=\"appended\" offset=\"",
-                         raw(types)};
 
   write_file_atomically(path, [&](std::ostream& out) {
     std::size_t offset = 0;
@@ -109,30 +103,70 @@ void write_vertex_vtu(const std::filesystem::path& path, const std::vector<doubl
       offset += b.bytes.size();
     };
     out << "<?xml version=\"1.0\"?>\n"
-           "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" "
-           "header_type=\"UInt64\">\n"
-           "  <UnstructuredGrid>\n"
-        << "    <Piece NumberOfPoints=\"" << n << "\" NumberOfCells=\"" << n << "\">\n"
+        << "<VTKFile type=\"" << file_type << "\" version=\"1.0\" byte_order=\"LittleEndian\" "
+        << "header_type=\"UInt64\">\n"
+        << "  <" << file_type << ">\n"
+        << "    <Piece " << piece_attributes << ">\n"
         << "      <PointData>\n";
     for (const auto& b : data) {
       tag(b);
     }
     out << "      </PointData>\n      <Points>\n";
     tag(point_block);
-    out << "      </Points>\n      <Cells>\n";
-    tag(conn_block);
-    tag(off_block);
-    tag(type_block);
-    out << "      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n"
-           "  <AppendedData encoding=\"raw\">\n   _";
+    out << "      </Points>\n      <" << topology << ">\n";
+    for (const auto& b : topology_blocks) {
+      tag(b);
+    }
+    out << "      </" << topology << ">\n    </Piece>\n  </" << file_type << ">\n"
+        << "  <AppendedData encoding=\"raw\">\n   _";
     for (const auto& b : data) {
       out.write(b.bytes.data(), static_cast<std::streamsize>(b.bytes.size()));
     }
-    for (const Block* b : {&point_block, &conn_block, &off_block, &type_block}) {
-      out.write(b->bytes.data(), static_cast<std::streamsize>(b->bytes.size()));
+    out.write(point_block.bytes.data(), static_cast<std::streamsize>(point_block.bytes.size()));
+    for (const auto& b : topology_blocks) {
+      out.write(b.bytes.data(), static_cast<std::streamsize>(b.bytes.size()));
     }
     out << "\n  </AppendedData>\n</VTKFile>\n";
   });
+}
+
+// One vertex per point: connectivity i and offsets i + 1.
+std::vector<Block> vertex_blocks(std::size_t n) {
+  std::vector<std::int64_t> connectivity(n);
+  std::vector<std::int64_t> offsets(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    connectivity[i] = static_cast<std::int64_t>(i);
+    offsets[i] = static_cast<std::int64_t>(i + 1);
+  }
+  return {{"<DataArray type=\"Int64\" Name=\"connectivity\" format=\"appended\" offset=\"",
+           raw(connectivity)},
+          {"<DataArray type=\"Int64\" Name=\"offsets\" format=\"appended\" offset=\"",
+           raw(offsets)}};
+}
+
+}  // namespace
+
+void write_vertex_vtu(const std::filesystem::path& path, const std::vector<double>& x,
+                      const std::vector<double>& y, const std::vector<double>& z,
+                      const std::vector<VtuArray>& point_data) {
+  const std::size_t n = x.size();
+  std::vector<Block> cells = vertex_blocks(n);
+  cells.push_back({"<DataArray type=\"UInt8\" Name=\"types\" format=\"appended\" offset=\"",
+                   raw(std::vector<std::uint8_t>(n, 1))});  // VTK_VERTEX
+  write_appended(path, "write_vertex_vtu", "UnstructuredGrid",
+                 fmt::format("NumberOfPoints=\"{}\" NumberOfCells=\"{}\"", n, n), x, y, z,
+                 point_data, "Cells", cells);
+}
+
+void write_point_cloud_vtp(const std::filesystem::path& path, const std::vector<double>& x,
+                           const std::vector<double>& y, const std::vector<double>& z,
+                           const std::vector<VtuArray>& point_data) {
+  const std::size_t n = x.size();
+  write_appended(path, "write_point_cloud_vtp", "PolyData",
+                 fmt::format("NumberOfPoints=\"{}\" NumberOfVerts=\"{}\" NumberOfLines=\"0\" "
+                             "NumberOfStrips=\"0\" NumberOfPolys=\"0\"",
+                             n, n),
+                 x, y, z, point_data, "Verts", vertex_blocks(n));
 }
 
 void write_pvd(const std::filesystem::path& path, const std::vector<PvdEntry>& entries) {

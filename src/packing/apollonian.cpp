@@ -30,6 +30,7 @@
 #include <unordered_set>
 
 #include "crushdem/core/error.hpp"
+#include "crushdem/core/morton.hpp"
 
 namespace crushdem::packing {
 
@@ -108,21 +109,9 @@ private:
     std::uint32_t count;  // leaf: number of spheres (> 0); inner: 0
   };
 
-  static std::uint64_t spread_bits(std::uint64_t v) {
-    v &= 0x1fffff;
-    v = (v | v << 32) & 0x1f00000000ffffULL;
-    v = (v | v << 16) & 0x1f0000ff0000ffULL;
-    v = (v | v << 8) & 0x100f00f00f00f00fULL;
-    v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
-    v = (v | v << 2) & 0x1249249249249249ULL;
-    return v;
-  }
   static std::uint64_t morton(double x, double y, double z, double half) {
-    auto cell = [half](double c) {
-      const double u = std::clamp((c + half) / (2 * half), 0.0, 1.0);
-      return static_cast<std::uint64_t>(u * 2097151.0);
-    };
-    return spread_bits(cell(x)) | spread_bits(cell(y)) << 1 | spread_bits(cell(z)) << 2;
+    const double box = 2 * half;
+    return morton_key((x + half) / box, (y + half) / box, (z + half) / box);
   }
   static double distance2_to_box(const Node& node, double cx, double cy, double cz) {
     const double c[3] = {cx, cy, cz};
@@ -354,17 +343,8 @@ public:
     double largest = 0;
     if (settings_.schedule == ApollonianSchedule::word_length) {
       for (const ConfigKey& config : configurations_) {
-        const auto& d = packing_.descartes;
         for (int slot = 0; slot < 5; ++slot) {
-          std::array<std::uint32_t, 4> rest{};
-          int n = 0;
-          for (int other = 0; other < 5; ++other) {
-            if (other != slot) {
-              rest[n++] = config[other];
-            }
-          }
-          const DescartesSphere s =
-              reflect(d[rest[0]], d[rest[1]], d[rest[2]], d[rest[3]], d[config[slot]]);
+          const DescartesSphere s = reflected(config, slot);
           if (s.k > 0 && centres_.find(packing_, s.x(), s.y(), s.z(), s.radius(), 1e-6) == 0) {
             largest = std::max(largest, s.radius());
           }
@@ -398,6 +378,20 @@ private:
       return static_cast<std::size_t>(h);
     }
   };
+  // The sphere that replaces slot `slot` of a configuration: the other sphere
+  // tangent to the remaining four.
+  [[nodiscard]] DescartesSphere reflected(const ConfigKey& config, int slot) const {
+    const auto& d = packing_.descartes;
+    std::array<std::uint32_t, 4> rest{};
+    int n = 0;
+    for (int other = 0; other < 5; ++other) {
+      if (other != slot) {
+        rest[n++] = config[other];
+      }
+    }
+    return reflect(d[rest[0]], d[rest[1]], d[rest[2]], d[rest[3]], d[config[slot]]);
+  }
+
   static ConfigKey config_key(ConfigKey c) {
     std::sort(c.begin(), c.end());
     return c;
@@ -480,16 +474,7 @@ private:
     std::vector<ConfigKey> next;
     for (const ConfigKey& config : configurations_) {
       for (int slot = 0; slot < 5; ++slot) {
-        const auto& d = packing_.descartes;
-        std::array<std::uint32_t, 4> rest{};
-        int n = 0;
-        for (int other = 0; other < 5; ++other) {
-          if (other != slot) {
-            rest[n++] = config[other];
-          }
-        }
-        const DescartesSphere s =
-            reflect(d[rest[0]], d[rest[1]], d[rest[2]], d[rest[3]], d[config[slot]]);
+        const DescartesSphere s = reflected(config, slot);
         ConfigKey candidate = config;
         // The enclosing sphere (k < 0) is not in the centre index: it is id 0.
         const bool enclosing = s.k < 0;
