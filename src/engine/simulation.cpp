@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 #include "crushdem/core/error.hpp"
 #include "crushdem/core/morton.hpp"
@@ -105,7 +106,7 @@ Simulation::Simulation(const SimulationSettings& settings, state::ParticleStore 
   for (std::size_t i = 0; i < particles_.size(); ++i) {
     const double r = particles_.radius[i];
     const double m = particles_.mass[i];
-    const double density = m / (4.0 / 3.0 * 3.14159265358979323846 * r * r * r);
+    const double density = m / (4.0 / 3.0 * std::numbers::pi * r * r * r);
     critical_dt_ = std::min(critical_dt_, kernel_->critical_timestep(r, m, density));
     d_min = std::min(d_min, 2 * r);
   }
