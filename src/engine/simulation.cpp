@@ -76,7 +76,11 @@ double StageTimes::total() const {
 
 Simulation::Simulation(const SimulationSettings& settings, state::ParticleStore particles,
                        const std::string& source)
-    : settings_(settings), particles_(std::move(particles)) {
+    : Simulation(settings, std::move(particles), state::ClumpStore{}, source) {}
+
+Simulation::Simulation(const SimulationSettings& settings, state::ParticleStore particles,
+                       state::ClumpStore clumps, const std::string& source)
+    : settings_(settings), particles_(std::move(particles)), clumps_(std::move(clumps)) {
   const auto& s = settings_;
   contact::validate_contact_law(s.contact, source);
   check_finite(s.threads >= 1 && s.threads <= 256, source, "simulation.threads", s.threads,
@@ -109,6 +113,18 @@ Simulation::Simulation(const SimulationSettings& settings, state::ParticleStore 
     const double density = m / (4.0 / 3.0 * std::numbers::pi * r * r * r);
     critical_dt_ = std::min(critical_dt_, kernel_->critical_timestep(r, m, density));
     d_min = std::min(d_min, 2 * r);
+  }
+  // Clumps: also the rotational step sqrt(I_min / (k l^2)) of a contact at the
+  // lever arm l = |b| + r of each sub-sphere.
+  for (std::size_t c = 0; c < clumps_.size(); ++c) {
+    const double m = clumps_.mass[c];
+    const double i_min = std::min({clumps_.i1[c], clumps_.i2[c], clumps_.i3[c]});
+    for (std::size_t k = clumps_.member_begin[c]; k < clumps_.member_begin[c + 1]; ++k) {
+      const double r = particles_.radius[clumps_.member_slot[k]];
+      const double lever = norm(Vec3{clumps_.bx[k], clumps_.by[k], clumps_.bz[k]}) + r;
+      const double kmax = kernel_->max_stiffness(r, m);
+      critical_dt_ = std::min(critical_dt_, std::sqrt(i_min / (kmax * lever * lever)));
+    }
   }
   if (particles_.empty()) {
     critical_dt_ = s.time.timestep > 0 ? s.time.timestep : 1e-6;
@@ -148,12 +164,35 @@ void Simulation::apply_density_scaling() {
   // critical step: m_inertial = k (dt / safety)^2 when that exceeds m.
   const double target = dt_ / settings_.time.safety_factor;
   for (std::size_t i = 0; i < particles_.size(); ++i) {
+    if (particles_.clump[i] != state::ParticleStore::no_clump) {
+      continue;  // a sub-sphere: its body is scaled below
+    }
     const double m = particles_.mass[i];
     const double k = kernel_->max_stiffness(particles_.radius[i], m);
     const double needed = k * target * target;
     const double scale = std::max(1.0, needed / m);
     particles_.inv_inertial_mass[i] = 1.0 / (m * scale);
     particles_.inv_inertial_moment[i] = 1.0 / (particles_.moment[i] * scale);
+  }
+  // A clump: one factor for its mass and its whole inertia tensor (so the
+  // shape of its free rotation is unchanged), the largest any member needs.
+  auto& c = clumps_;
+  for (std::size_t b = 0; b < c.size(); ++b) {
+    const double m = c.mass[b];
+    const double i_min = std::min({c.i1[b], c.i2[b], c.i3[b]});
+    double scale = 1.0;
+    for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
+      const double r = particles_.radius[c.member_slot[k]];
+      const double lever = norm(Vec3{c.bx[k], c.by[k], c.bz[k]}) + r;
+      const double kmax = kernel_->max_stiffness(r, m);
+      scale = std::max({scale, kmax * target * target / m,
+                        kmax * lever * lever * target * target / i_min});
+    }
+    c.inv_inertial_mass[b] = 1.0 / (m * scale);
+    c.ii1[b] = 1.0 / (c.i1[b] * scale);
+    c.ii2[b] = 1.0 / (c.i2[b] * scale);
+    c.ii3[b] = 1.0 / (c.i3[b] * scale);
+    c.update_angular_momentum(b);
   }
 }
 
@@ -164,16 +203,36 @@ void Simulation::step() {
     particles_.clear_forces();
     kernel_->pair_forces(particles_, pairs_, dt_, settings_.threads);
     kernel_->wall_forces(particles_, walls_, dt_, settings_.threads);
-    finish_forces_and_kick(0.0);
+    if (clumps_.empty()) {
+      finish_forces_and_kick<false>(0.0);
+    } else {
+      finish_forces_and_kick<true>(0.0);
+      sum_clump_forces_and_kick(0.0);
+    }
     forces_valid_ = true;
   }
   const double half = 0.5 * dt_;
-  timed(times_, Stage::integrate_first_half, [&] { kick_drift_and_clear(half); });
+  const bool with_clumps = !clumps_.empty();
+  timed(times_, Stage::integrate_first_half, [&] {
+    if (with_clumps) {
+      kick_drift_and_clear<true>(half);
+      move_clumps(half);
+    } else {
+      kick_drift_and_clear<false>(half);
+    }
+  });
   timed(times_, Stage::broad_phase, [&] { update_neighbours(); });
   timed(times_, Stage::contact_forces,
         [&] { kernel_->pair_forces(particles_, pairs_, dt_, settings_.threads); });
   timed(times_, Stage::boundary_forces, [&] { kernel_->wall_forces(particles_, walls_, dt_, settings_.threads); });
-  timed(times_, Stage::integrate_second_half, [&] { finish_forces_and_kick(half); });
+  timed(times_, Stage::integrate_second_half, [&] {
+    if (with_clumps) {
+      finish_forces_and_kick<true>(half);
+      sum_clump_forces_and_kick(half);
+    } else {
+      finish_forces_and_kick<false>(half);
+    }
+  });
   time_ += dt_;
   ++step_;
 }
@@ -201,7 +260,19 @@ void Simulation::update_neighbours() {
     broad_phase_->build(contact::SphereView{particles_.x.data(), particles_.y.data(),
                                             particles_.z.data(), particles_.radius.data(),
                                             particles_.size()});
-    pairs_.reset(broad_phase_->pairs(), particles_);
+    if (clumps_.empty()) {
+      pairs_.reset(broad_phase_->pairs(), particles_);
+    } else {
+      // Sub-spheres of one clump never interact.
+      const auto& owner = particles_.clump;
+      candidates_.clear();
+      for (const auto& pair : broad_phase_->pairs()) {
+        if (owner[pair.i] == state::ParticleStore::no_clump || owner[pair.i] != owner[pair.j]) {
+          candidates_.push_back(pair);
+        }
+      }
+      pairs_.reset(candidates_, particles_);
+    }
     walls_.reset(particles_, settings_.neighbour_skin);
     std::fill(wall_shift_.begin(), wall_shift_.end(), 0.0);
     x_ref_ = particles_.x;
@@ -244,6 +315,7 @@ void Simulation::sort_spatially() {
     order[i] = keyed[i].second;
   }
   p.permute(order);
+  clumps_.refresh_member_slots(p);
 }
 
 namespace {
@@ -292,6 +364,7 @@ struct Kick {
 
 // First half: kick with the last step's forces, drift, and clear the force
 // arrays for the kernels (thread 0 of the pair kernel adds straight into them).
+template <bool WithClumps>
 void Simulation::kick_drift_and_clear(double half_dt) {
   auto& p = particles_;
   const auto n = static_cast<std::int64_t>(p.size());
@@ -301,6 +374,13 @@ void Simulation::kick_drift_and_clear(double half_dt) {
   double max_d2 = max_displacement2_;
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : max_d2)
   for (std::int64_t i = 0; i < n; ++i) {
+    if constexpr (WithClumps) {
+      if (p.clump[i] != state::ParticleStore::no_clump) {
+        p.fx[i] = p.fy[i] = p.fz[i] = 0;  // a sub-sphere: moved by move_clumps()
+        p.tx[i] = p.ty[i] = p.tz[i] = 0;
+        continue;
+      }
+    }
     kick.plain(p, i, half_dt);
     p.x[i] += dt * p.vx[i];
     p.y[i] += dt * p.vy[i];
@@ -325,6 +405,7 @@ void Simulation::kick_drift_and_clear(double half_dt) {
 // Second half: add the threads' buffered pair sums in thread order (and clear
 // them), add gravity on the real mass (density scaling leaves the weight
 // unchanged), then v += (dt/2) F / m.
+template <bool WithClumps>
 void Simulation::finish_forces_and_kick(double half_dt) {
   auto& p = particles_;
   const auto n = static_cast<std::int64_t>(p.size());
@@ -349,6 +430,11 @@ void Simulation::finish_forces_and_kick(double half_dt) {
       a.fx[i] = a.fy[i] = a.fz[i] = 0;
       a.tx[i] = a.ty[i] = a.tz[i] = 0;
     }
+    if constexpr (WithClumps) {
+      if (p.clump[i] != state::ParticleStore::no_clump) {
+        continue;  // a sub-sphere: summed into its body by sum_clump_forces_and_kick()
+      }
+    }
     const double m = p.mass[i];
     p.fx[i] += m * g.x;
     p.fy[i] += m * g.y;
@@ -359,11 +445,151 @@ void Simulation::finish_forces_and_kick(double half_dt) {
   }
 }
 
+namespace {
+
+// One sub-flow of the free rigid rotor's splitting: the body turns about its
+// own principal axis `a` by phi = L_a / I_a * tau. Body-frame angular momentum
+// components rotate the other way (the world L is unchanged). The rotation is
+// by the Cayley angle 2 atan(phi / 2) = phi - phi^3/12 + ...: an exact rotation
+// (|L| and |q| are kept to rounding) whose angle is a function of the conserved
+// L_a alone, so each sub-flow is the exact flow of a slightly modified energy
+// and the splitting stays symplectic and second order (docs/clumps.md).
+inline void turn_about_body_axis(Quaternion& q, Vec3& lb, int axis, double inv_moment, double tau) {
+  double* comp[3] = {&lb.x, &lb.y, &lb.z};
+  const double u = 0.5 * (*comp[axis]) * inv_moment * tau;  // tan(theta / 2)
+  const double inv = 1.0 / (1.0 + u * u);
+  const double cos_t = (1.0 - u * u) * inv;
+  const double sin_t = 2.0 * u * inv;
+  const double h = std::sqrt(inv);  // quaternion (1, u e_a) / sqrt(1 + u^2)
+  Quaternion r{h, 0, 0, 0};
+  (axis == 0 ? r.x : axis == 1 ? r.y : r.z) = u * h;
+  q = q * r;
+  // Body components of L: rotate by -theta about the axis.
+  double& a1 = *comp[(axis + 1) % 3];
+  double& a2 = *comp[(axis + 2) % 3];
+  const double n1 = cos_t * a1 + sin_t * a2;
+  const double n2 = -sin_t * a1 + cos_t * a2;
+  a1 = n1;
+  a2 = n2;
+}
+
+}  // namespace
+
+// Clumps, first half: v += F/m dt/2, L += T dt/2 (undamped, as for spheres),
+// x += v dt, then the orientation advances by the symmetric splitting of the
+// free rotor (Dullweber, Leimkuhler & McLachlan 1997): axis 1 for dt/2, axis 2
+// for dt/2, axis 3 for dt, axis 2 for dt/2, axis 1 for dt/2. Sub-spheres are then
+// placed rigidly, with the rigid-body velocity the contact laws need.
+void Simulation::move_clumps(double half_dt) {
+  auto& c = clumps_;
+  auto& p = particles_;
+  const auto n = static_cast<std::int64_t>(c.size());
+  const double dt = dt_;
+  const bool track = x_ref_.size() == p.size();
+  double max_d2 = max_displacement2_;
+#pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : max_d2)
+  for (std::int64_t b = 0; b < n; ++b) {
+    const double am = half_dt * c.inv_inertial_mass[b];
+    c.vx[b] += am * c.fx[b];
+    c.vy[b] += am * c.fy[b];
+    c.vz[b] += am * c.fz[b];
+    c.lx[b] += half_dt * c.tx[b];
+    c.ly[b] += half_dt * c.ty[b];
+    c.lz[b] += half_dt * c.tz[b];
+    c.x[b] += dt * c.vx[b];
+    c.y[b] += dt * c.vy[b];
+    c.z[b] += dt * c.vz[b];
+    Quaternion q = c.orientation(b);
+    Vec3 lb = q.rotate_inverse({c.lx[b], c.ly[b], c.lz[b]});
+    turn_about_body_axis(q, lb, 0, c.ii1[b], 0.5 * dt);
+    turn_about_body_axis(q, lb, 1, c.ii2[b], 0.5 * dt);
+    turn_about_body_axis(q, lb, 2, c.ii3[b], dt);
+    turn_about_body_axis(q, lb, 1, c.ii2[b], 0.5 * dt);
+    turn_about_body_axis(q, lb, 0, c.ii1[b], 0.5 * dt);
+    q = q.normalized();
+    c.qw[b] = q.w;
+    c.qx[b] = q.x;
+    c.qy[b] = q.y;
+    c.qz[b] = q.z;
+    const Vec3 w = q.rotate({lb.x * c.ii1[b], lb.y * c.ii2[b], lb.z * c.ii3[b]});
+    c.wx[b] = w.x;
+    c.wy[b] = w.y;
+    c.wz[b] = w.z;
+    c.place_members(static_cast<std::size_t>(b), p);
+    if (track) {
+      for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
+        const std::uint32_t e = c.member_slot[k];
+        const double dx = p.x[e] - x_ref_[e];
+        const double dy = p.y[e] - y_ref_[e];
+        const double dz = p.z[e] - z_ref_[e];
+        max_d2 = std::max(max_d2, dx * dx + dy * dy + dz * dz);
+      }
+    }
+  }
+  max_displacement2_ = max_d2;
+}
+
+// Clumps, second half: F = sum of the members' forces + m g, T = sum of
+// (r_e x f_e + t_e) about the centre of mass, then the damped half kick of
+// v and L (local damping per body: each component of F and of T against the
+// sign of the matching component of v and of the angular velocity).
+void Simulation::sum_clump_forces_and_kick(double half_dt) {
+  auto& c = clumps_;
+  const auto& p = particles_;
+  const auto n = static_cast<std::int64_t>(c.size());
+  const Vec3 g = settings_.gravity;
+  const double alpha = settings_.local_damping;
+#pragma omp parallel for schedule(static) num_threads(settings_.threads)
+  for (std::int64_t b = 0; b < n; ++b) {
+    Vec3 f = c.mass[b] * g;
+    Vec3 t;
+    for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
+      const std::uint32_t e = c.member_slot[k];
+      const Vec3 fe{p.fx[e], p.fy[e], p.fz[e]};
+      const Vec3 r{p.x[e] - c.x[b], p.y[e] - c.y[b], p.z[e] - c.z[b]};
+      f += fe;
+      t += cross(r, fe) + Vec3{p.tx[e], p.ty[e], p.tz[e]};
+    }
+    c.fx[b] = f.x;
+    c.fy[b] = f.y;
+    c.fz[b] = f.z;
+    c.tx[b] = t.x;
+    c.ty[b] = t.y;
+    c.tz[b] = t.z;
+    if (half_dt <= 0) {
+      continue;
+    }
+    const double am = half_dt * c.inv_inertial_mass[b];
+    if (alpha > 0) {
+      c.vx[b] += am * (2 * damped(f.x, c.vx[b], alpha) - f.x);
+      c.vy[b] += am * (2 * damped(f.y, c.vy[b], alpha) - f.y);
+      c.vz[b] += am * (2 * damped(f.z, c.vz[b], alpha) - f.z);
+      c.lx[b] += half_dt * (2 * damped(t.x, c.wx[b], alpha) - t.x);
+      c.ly[b] += half_dt * (2 * damped(t.y, c.wy[b], alpha) - t.y);
+      c.lz[b] += half_dt * (2 * damped(t.z, c.wz[b], alpha) - t.z);
+    } else {
+      c.vx[b] += am * f.x;
+      c.vy[b] += am * f.y;
+      c.vz[b] += am * f.z;
+      c.lx[b] += half_dt * t.x;
+      c.ly[b] += half_dt * t.y;
+      c.lz[b] += half_dt * t.z;
+    }
+    c.update_angular_velocity(static_cast<std::size_t>(b));
+  }
+}
+
 double Simulation::translational_kinetic_energy() const {
   const auto& p = particles_;
   double e = 0;
   for (std::size_t i = 0; i < p.size(); ++i) {
-    e += 0.5 * p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]);
+    if (p.clump[i] == state::ParticleStore::no_clump) {
+      e += 0.5 * p.mass[i] * (p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]);
+    }
+  }
+  const auto& c = clumps_;
+  for (std::size_t b = 0; b < c.size(); ++b) {
+    e += 0.5 * c.mass[b] * (c.vx[b] * c.vx[b] + c.vy[b] * c.vy[b] + c.vz[b] * c.vz[b]);
   }
   return e;
 }
@@ -372,7 +598,14 @@ double Simulation::kinetic_energy() const {
   const auto& p = particles_;
   double e = translational_kinetic_energy();
   for (std::size_t i = 0; i < p.size(); ++i) {
-    e += 0.5 * p.moment[i] * (p.wx[i] * p.wx[i] + p.wy[i] * p.wy[i] + p.wz[i] * p.wz[i]);
+    if (p.clump[i] == state::ParticleStore::no_clump) {
+      e += 0.5 * p.moment[i] * (p.wx[i] * p.wx[i] + p.wy[i] * p.wy[i] + p.wz[i] * p.wz[i]);
+    }
+  }
+  const auto& c = clumps_;
+  for (std::size_t b = 0; b < c.size(); ++b) {  // 1/2 w_b . I w_b, real principal moments
+    const Vec3 wb = c.orientation(b).rotate_inverse({c.wx[b], c.wy[b], c.wz[b]});
+    e += 0.5 * (c.i1[b] * wb.x * wb.x + c.i2[b] * wb.y * wb.y + c.i3[b] * wb.z * wb.z);
   }
   return e;
 }

@@ -178,6 +178,17 @@ void for_each_particle_array(Store& p, F&& f) {
   }
 }
 
+// The clump body arrays in their fixed order.
+template <class Store, class F>
+void for_each_clump_array(Store& c, F&& f) {
+  for (auto* a : {&c.x,  &c.y,  &c.z,  &c.vx, &c.vy, &c.vz,   &c.qw,  &c.qx, &c.qy, &c.qz,
+                  &c.lx, &c.ly, &c.lz, &c.wx, &c.wy, &c.wz,   &c.fx,  &c.fy, &c.fz, &c.tx,
+                  &c.ty, &c.tz, &c.mass, &c.i1, &c.i2, &c.i3, &c.inv_inertial_mass, &c.ii1,
+                  &c.ii2, &c.ii3, &c.diameter, &c.volume}) {
+    f(*a);
+  }
+}
+
 }  // namespace
 
 Checkpoint capture_checkpoint(const engine::Simulation& sim, std::uint64_t config_hash) {
@@ -188,6 +199,8 @@ Checkpoint capture_checkpoint(const engine::Simulation& sim, std::uint64_t confi
   c.timestep = sim.timestep();
   c.threads = static_cast<std::uint32_t>(sim.settings().threads);
   c.particles = sim.particles();
+  c.clumps = sim.clumps();
+  c.clumps.shapes.clear();
   const auto& pairs = sim.pair_contacts();
   c.pairs.i = pairs.i;
   c.pairs.j = pairs.j;
@@ -225,6 +238,24 @@ void write_checkpoint(const std::filesystem::path& path, const Checkpoint& c) {
   w.array(ids.slot_of_index);
   w.array(ids.generation_of_index);
   w.array(ids.free_indices);
+  w.array(p.clump);
+
+  const auto& cl = c.clumps;
+  w.u64(cl.size());
+  for_each_clump_array(cl, [&](const std::vector<double>& a) { w.array(a); });
+  w.array(cl.shape);
+  w.array(cl.id);
+  w.u64(cl.next_id);
+  w.array(cl.member_begin);
+  w.u64(cl.member_handle.size());
+  for (const auto& h : cl.member_handle) {
+    w.u32(h.index);
+    w.u32(h.generation);
+  }
+  w.array(cl.member_slot);
+  w.array(cl.bx);
+  w.array(cl.by);
+  w.array(cl.bz);
 
   const auto& pairs = c.pairs;
   w.array(pairs.i);
@@ -322,6 +353,43 @@ Checkpoint read_checkpoint(const std::filesystem::path& path) {
   ids.generation_of_index = r.array<std::uint32_t>();
   ids.free_indices = r.array<std::uint32_t>();
   p.restore_id_map(std::move(ids));
+  p.clump = r.array<std::uint32_t>();
+  if (p.clump.size() != n) {
+    r.corrupt("particle clump array");
+  }
+
+  auto& cl = c.clumps;
+  const std::uint64_t nc = r.u64();
+  for_each_clump_array(cl, [&](std::vector<double>& a) {
+    a = r.array<double>();
+    if (a.size() != nc) {
+      r.corrupt("clump arrays of different lengths");
+    }
+  });
+  cl.shape = r.array<std::uint32_t>();
+  cl.id = r.array<std::uint64_t>();
+  cl.next_id = r.u64();
+  cl.member_begin = r.array<std::uint32_t>();
+  const std::uint64_t nm = r.u64();
+  cl.member_handle.resize(nm);
+  for (auto& h : cl.member_handle) {
+    h.index = r.u32();
+    h.generation = r.u32();
+  }
+  cl.member_slot = r.array<std::uint32_t>();
+  cl.bx = r.array<double>();
+  cl.by = r.array<double>();
+  cl.bz = r.array<double>();
+  if (cl.shape.size() != nc || cl.id.size() != nc || cl.member_begin.size() != nc + 1 ||
+      cl.member_begin.back() != nm || cl.member_slot.size() != nm || cl.bx.size() != nm ||
+      cl.by.size() != nm || cl.bz.size() != nm) {
+    r.corrupt("clump members");
+  }
+  for (const auto slot : cl.member_slot) {
+    if (slot >= n) {
+      r.corrupt("clump member slot out of range");
+    }
+  }
 
   auto& pairs = c.pairs;
   pairs.i = r.array<std::uint32_t>();
@@ -397,7 +465,20 @@ void restore_checkpoint(engine::Simulation& sim, Checkpoint c, const std::string
     throw InputError(source, "walls", std::to_string(c.walls.walls.size()),
                      fmt::format("{} walls (the config's)", sim.wall_contacts().walls.size()));
   }
+  if (c.clumps.size() != sim.clumps().size()) {
+    throw InputError(source, "clumps", std::to_string(c.clumps.size()),
+                     fmt::format("{} clumps (the simulation's)", sim.clumps().size()));
+  }
+  for (const auto shape : c.clumps.shape) {
+    if (shape >= sim.clumps().shapes.size()) {
+      throw InputError(source, "clumps.shape", std::to_string(shape),
+                       fmt::format("a shape index below {} (the config's shapes)",
+                                   sim.clumps().shapes.size()));
+    }
+  }
   sim.particles() = std::move(c.particles);
+  c.clumps.shapes = std::move(sim.clumps().shapes);
+  sim.clumps() = std::move(c.clumps);
   sim.mutable_pair_contacts() = std::move(c.pairs);
   sim.mutable_wall_contacts() = std::move(c.walls);
   sim.restore_clock(c.time, c.step);

@@ -52,6 +52,7 @@ ParticleHandle ParticleStore::add(const SphereInit& p) {
   inv_inertial_mass.push_back(1.0 / m);
   inv_inertial_moment.push_back(1.0 / i);
   handle.push_back(h);
+  clump.push_back(no_clump);
   return h;
 }
 
@@ -65,7 +66,7 @@ std::optional<std::uint32_t> ParticleStore::remove(ParticleHandle h) {
     ids_.slot_of_index[handle[last].index] = *slot;
   }
   move_last_into(*slot, x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, radius, mass,
-                 moment, inv_inertial_mass, inv_inertial_moment, handle);
+                 moment, inv_inertial_mass, inv_inertial_moment, handle, clump);
   if (*slot != last) {
     return last;
   }
@@ -99,6 +100,11 @@ void ParticleStore::permute(const std::vector<std::uint32_t>& order) {
     ids_.slot_of_index[handles[s].index] = static_cast<std::uint32_t>(s);
   }
   handle.swap(handles);
+  std::vector<std::uint32_t> owners(size());
+  for (std::size_t s = 0; s < order.size(); ++s) {
+    owners[s] = clump[order[s]];
+  }
+  clump.swap(owners);
 }
 
 void ParticleStore::clear_forces() {

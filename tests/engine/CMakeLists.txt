@@ -1,2 +1,3 @@
 crushdem_add_test(test_engine_physics SOURCES test_physics.cpp LIBS crushdem_engine)
 crushdem_add_test(test_engine_contacts SOURCES test_contacts.cpp LIBS crushdem_engine)
+crushdem_add_test(test_engine_clumps SOURCES test_clumps.cpp LIBS crushdem_engine crushdem_analysis)

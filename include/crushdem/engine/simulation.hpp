@@ -9,6 +9,11 @@
 //   4. boundary_forces        walls (same law)
 //   5. integrate_second_half  per-thread force sums, gravity, local damping,
 //                             v += a dt/2
+// Clumps (rigid bodies of sub-spheres, clump_store.hpp) ride on the same
+// stages: their sub-spheres are elements of the particle store, so stages 2-4
+// see only spheres; stage 1 moves each body (translation, then the rotation
+// splitting of docs/clumps.md) and places its sub-spheres, and stage 5 sums the
+// sub-spheres' forces into the body's force and torque before its kicks.
 // Velocity Verlet as LIGGGHTS/LAMMPS `fix nve/sphere`, so the peers' benchmark
 // physics is reproduced step for step.
 //
@@ -25,6 +30,7 @@
 #include "crushdem/contact/contact_law.hpp"
 #include "crushdem/contact/contact_store.hpp"
 #include "crushdem/core/vec3.hpp"
+#include "crushdem/state/clump_store.hpp"
 #include "crushdem/state/particle_store.hpp"
 
 namespace crushdem::engine {
@@ -65,6 +71,10 @@ public:
   // setting) and computes the timestep. `source` names the config for messages.
   Simulation(const SimulationSettings& settings, state::ParticleStore particles,
              const std::string& source = "settings");
+  // With clumps: `particles` holds the free spheres and the clumps' sub-spheres
+  // (as ClumpStore::add put them there).
+  Simulation(const SimulationSettings& settings, state::ParticleStore particles,
+             state::ClumpStore clumps, const std::string& source = "settings");
   ~Simulation();
   Simulation(Simulation&&) noexcept;
   Simulation& operator=(Simulation&&) noexcept;
@@ -79,6 +89,8 @@ public:
   [[nodiscard]] const SimulationSettings& settings() const { return settings_; }
   [[nodiscard]] const state::ParticleStore& particles() const { return particles_; }
   [[nodiscard]] state::ParticleStore& particles() { return particles_; }
+  [[nodiscard]] const state::ClumpStore& clumps() const { return clumps_; }
+  [[nodiscard]] state::ClumpStore& clumps() { return clumps_; }
   [[nodiscard]] const contact::PairContacts& pair_contacts() const { return pairs_; }
   [[nodiscard]] const contact::WallContacts& wall_contacts() const { return walls_; }
   [[nodiscard]] const contact::BroadPhase& broad_phase() const { return *broad_phase_; }
@@ -110,16 +122,22 @@ public:
 
 private:
   void update_neighbours();
+  template <bool WithClumps>
   void kick_drift_and_clear(double half_dt);
+  void move_clumps(double half_dt);
+  template <bool WithClumps>
   void finish_forces_and_kick(double half_dt);
+  void sum_clump_forces_and_kick(double half_dt);
   void apply_density_scaling();
   void sort_spatially();
 
   SimulationSettings settings_;
   state::ParticleStore particles_;
+  state::ClumpStore clumps_;
   std::unique_ptr<contact::ContactKernel> kernel_;
   std::unique_ptr<contact::BroadPhase> broad_phase_;
   contact::PairContacts pairs_;
+  std::vector<contact::CandidatePair> candidates_;  // with clumps: the list without same-clump pairs
   contact::WallContacts walls_;
   std::vector<double> wall_shift_;  // wall displacement since the last rebuild [m]
   std::vector<double> x_ref_, y_ref_, z_ref_;  // positions at the last rebuild [m]

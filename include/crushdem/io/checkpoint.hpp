@@ -5,7 +5,8 @@
 //   header   "CRUSHDEM" "CKPT" + u32 version + u32 zero (16 bytes)
 //   body     config hash, clock, timestep, threads, the ParticleStore (all
 //            arrays, forces and inverse inertial masses included, handles, id
-//            map), PairContacts (slots, keys, springs, stamps), WallContacts
+//            map, owning clump per sphere), the ClumpStore (body arrays and
+//            members; the shapes come from the config), PairContacts (slots, keys, springs, stamps), WallContacts
 //            (walls with their moved points, entries, springs, forces,
 //            touching flags), then named text attachments (the run driver's
 //            recorder state)
@@ -18,6 +19,7 @@
 #include <string>
 
 #include "crushdem/contact/contact_store.hpp"
+#include "crushdem/state/clump_store.hpp"
 #include "crushdem/state/particle_store.hpp"
 
 namespace crushdem::engine {
@@ -26,7 +28,7 @@ class Simulation;
 
 namespace crushdem::io {
 
-inline constexpr std::uint32_t checkpoint_version = 1;
+inline constexpr std::uint32_t checkpoint_version = 2;  // 2: clumps
 
 struct Checkpoint {
   std::uint64_t config_hash = 0;  // RunConfig::physics_hash of the run that wrote it
@@ -35,6 +37,7 @@ struct Checkpoint {
   double timestep = 0;        // [s] (checked on restart: must be the same bits)
   std::uint32_t threads = 1;  // thread count of the run that wrote it
   state::ParticleStore particles;
+  state::ClumpStore clumps;     // bodies and members (shapes are the config's: not stored)
   contact::PairContacts pairs;  // scratch (per_thread, active) left empty
   contact::WallContacts walls;
   std::map<std::string, std::string> attachments;  // name -> text

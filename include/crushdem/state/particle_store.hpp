@@ -53,6 +53,10 @@ public:
   std::vector<double> inv_inertial_mass;    // 1 / inertial mass [1/kg] (density scaling)
   std::vector<double> inv_inertial_moment;  // 1 / inertial moment [1/(kg m^2)]
   std::vector<ParticleHandle> handle;       // handle of the particle in each slot
+  // Clump slot owning this sphere (a sub-sphere of a rigid clump, moved by its
+  // body: see clump_store.hpp), or no_clump for a free sphere.
+  static constexpr std::uint32_t no_clump = std::numeric_limits<std::uint32_t>::max();
+  std::vector<std::uint32_t> clump;
 
   [[nodiscard]] std::size_t size() const { return radius.size(); }
   [[nodiscard]] bool empty() const { return radius.empty(); }
