@@ -1,2 +1,3 @@
 crushdem_add_test(test_apollonian SOURCES test_apollonian.cpp LIBS crushdem_packing crushdem_analysis)
 crushdem_add_test(test_apollonian_count SOURCES test_apollonian_count.cpp LIBS crushdem_packing)
+crushdem_add_test(test_random_sample SOURCES test_random_sample.cpp LIBS crushdem_packing)
