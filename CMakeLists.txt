@@ -37,6 +37,8 @@ target_compile_options(crushdem_warnings INTERFACE -Wall -Wextra -Wpedantic -Wsh
 if(CRUSHDEM_WERROR)
   target_compile_options(crushdem_warnings INTERFACE -Werror)
 endif()
+# sqrt without the errno branch (IEEE results are unchanged; nothing reads errno).
+target_compile_options(crushdem_warnings INTERFACE -fno-math-errno)
 include(CheckCXXCompilerFlag)
 if(CRUSHDEM_NATIVE)
   check_cxx_compiler_flag(-march=native CRUSHDEM_HAS_MARCH_NATIVE)

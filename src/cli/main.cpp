@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   crushdem::cli::register_apollonian_count(app);
   crushdem::cli::register_bench_case(app);
   crushdem::cli::register_run(app);
+  crushdem::cli::register_sample(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

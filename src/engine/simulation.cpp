@@ -448,25 +448,42 @@ void Simulation::finish_forces_and_kick(double half_dt) {
 namespace {
 
 // One sub-flow of the free rigid rotor's splitting: the body turns about its
-// own principal axis `a` by phi = L_a / I_a * tau. Body-frame angular momentum
+// own principal axis A by phi = L_A / I_A * tau. Body-frame angular momentum
 // components rotate the other way (the world L is unchanged). The rotation is
 // by the Cayley angle 2 atan(phi / 2) = phi - phi^3/12 + ...: an exact rotation
 // (|L| and |q| are kept to rounding) whose angle is a function of the conserved
-// L_a alone, so each sub-flow is the exact flow of a slightly modified energy
+// L_A alone, so each sub-flow is the exact flow of a slightly modified energy
 // and the splitting stays symplectic and second order (docs/clumps.md).
-inline void turn_about_body_axis(Quaternion& q, Vec3& lb, int axis, double inv_moment, double tau) {
-  double* comp[3] = {&lb.x, &lb.y, &lb.z};
-  const double u = 0.5 * (*comp[axis]) * inv_moment * tau;  // tan(theta / 2)
+// Branch-free, one function per axis, so the body loop vectorises.
+template <int A>
+inline void turn_about_body_axis(double& qw, double& qx, double& qy, double& qz, double& l0,
+                                 double& l1, double& l2, double inv_moment, double tau) {
+  double* l[3] = {&l0, &l1, &l2};
+  const double u = 0.5 * (*l[A]) * inv_moment * tau;  // tan(theta / 2)
   const double inv = 1.0 / (1.0 + u * u);
   const double cos_t = (1.0 - u * u) * inv;
   const double sin_t = 2.0 * u * inv;
-  const double h = std::sqrt(inv);  // quaternion (1, u e_a) / sqrt(1 + u^2)
-  Quaternion r{h, 0, 0, 0};
-  (axis == 0 ? r.x : axis == 1 ? r.y : r.z) = u * h;
-  q = q * r;
-  // Body components of L: rotate by -theta about the axis.
-  double& a1 = *comp[(axis + 1) % 3];
-  double& a2 = *comp[(axis + 2) % 3];
+  const double h = std::sqrt(inv);  // r = (1, u e_A) / sqrt(1 + u^2); q <- q r
+  const double s = u * h;
+  const double w0 = qw, x0 = qx, y0 = qy, z0 = qz;
+  if constexpr (A == 0) {
+    qw = h * w0 - s * x0;
+    qx = h * x0 + s * w0;
+    qy = h * y0 + s * z0;
+    qz = h * z0 - s * y0;
+  } else if constexpr (A == 1) {
+    qw = h * w0 - s * y0;
+    qx = h * x0 - s * z0;
+    qy = h * y0 + s * w0;
+    qz = h * z0 + s * x0;
+  } else {
+    qw = h * w0 - s * z0;
+    qx = h * x0 + s * y0;
+    qy = h * y0 - s * x0;
+    qz = h * z0 + s * w0;
+  }
+  double& a1 = *l[(A + 1) % 3];  // body components of L: rotate by -theta about A
+  double& a2 = *l[(A + 2) % 3];
   const double n1 = cos_t * a1 + sin_t * a2;
   const double n2 = -sin_t * a1 + cos_t * a2;
   a1 = n1;
@@ -485,40 +502,103 @@ void Simulation::move_clumps(double half_dt) {
   auto& p = particles_;
   const auto n = static_cast<std::int64_t>(c.size());
   const double dt = dt_;
+  // The bodies: branch-free and independent, so `simd` runs several at once
+  // (the five sub-rotations are a chain of divisions within one body).
+  {
+    double* __restrict x = c.x.data();
+    double* __restrict y = c.y.data();
+    double* __restrict z = c.z.data();
+    double* __restrict vx = c.vx.data();
+    double* __restrict vy = c.vy.data();
+    double* __restrict vz = c.vz.data();
+    double* __restrict qw = c.qw.data();
+    double* __restrict qx = c.qx.data();
+    double* __restrict qy = c.qy.data();
+    double* __restrict qz = c.qz.data();
+    double* __restrict lx = c.lx.data();
+    double* __restrict ly = c.ly.data();
+    double* __restrict lz = c.lz.data();
+    double* __restrict wx = c.wx.data();
+    double* __restrict wy = c.wy.data();
+    double* __restrict wz = c.wz.data();
+    const double* __restrict fx = c.fx.data();
+    const double* __restrict fy = c.fy.data();
+    const double* __restrict fz = c.fz.data();
+    const double* __restrict tx = c.tx.data();
+    const double* __restrict ty = c.ty.data();
+    const double* __restrict tz = c.tz.data();
+    const double* __restrict im = c.inv_inertial_mass.data();
+    const double* __restrict ii1 = c.ii1.data();
+    const double* __restrict ii2 = c.ii2.data();
+    const double* __restrict ii3 = c.ii3.data();
+#pragma omp parallel for simd schedule(static) num_threads(settings_.threads)
+    for (std::int64_t b = 0; b < n; ++b) {
+      const double am = half_dt * im[b];
+      vx[b] += am * fx[b];
+      vy[b] += am * fy[b];
+      vz[b] += am * fz[b];
+      const double l0 = lx[b] + half_dt * tx[b];
+      const double l1 = ly[b] + half_dt * ty[b];
+      const double l2 = lz[b] + half_dt * tz[b];
+      lx[b] = l0;
+      ly[b] = l1;
+      lz[b] = l2;
+      x[b] += dt * vx[b];
+      y[b] += dt * vy[b];
+      z[b] += dt * vz[b];
+      double w0 = qw[b], q1 = qx[b], q2 = qy[b], q3 = qz[b];
+      // Body-frame L = R^T L_world.
+      const Quaternion q0{w0, q1, q2, q3};
+      const Vec3 lb0 = q0.rotate_inverse({l0, l1, l2});
+      double a0 = lb0.x, a1 = lb0.y, a2 = lb0.z;
+      turn_about_body_axis<0>(w0, q1, q2, q3, a0, a1, a2, ii1[b], 0.5 * dt);
+      turn_about_body_axis<1>(w0, q1, q2, q3, a0, a1, a2, ii2[b], 0.5 * dt);
+      turn_about_body_axis<2>(w0, q1, q2, q3, a0, a1, a2, ii3[b], dt);
+      turn_about_body_axis<1>(w0, q1, q2, q3, a0, a1, a2, ii2[b], 0.5 * dt);
+      turn_about_body_axis<0>(w0, q1, q2, q3, a0, a1, a2, ii1[b], 0.5 * dt);
+      const double qn = 1.0 / std::sqrt(w0 * w0 + q1 * q1 + q2 * q2 + q3 * q3);
+      const Quaternion q{w0 * qn, q1 * qn, q2 * qn, q3 * qn};
+      qw[b] = q.w;
+      qx[b] = q.x;
+      qy[b] = q.y;
+      qz[b] = q.z;
+      const Vec3 w = q.rotate({a0 * ii1[b], a1 * ii2[b], a2 * ii3[b]});
+      wx[b] = w.x;
+      wy[b] = w.y;
+      wz[b] = w.z;
+    }
+  }
+  // The members: placed rigidly, with the rigid-body velocity v + w x r.
   const bool track = x_ref_.size() == p.size();
   double max_d2 = max_displacement2_;
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : max_d2)
   for (std::int64_t b = 0; b < n; ++b) {
-    const double am = half_dt * c.inv_inertial_mass[b];
-    c.vx[b] += am * c.fx[b];
-    c.vy[b] += am * c.fy[b];
-    c.vz[b] += am * c.fz[b];
-    c.lx[b] += half_dt * c.tx[b];
-    c.ly[b] += half_dt * c.ty[b];
-    c.lz[b] += half_dt * c.tz[b];
-    c.x[b] += dt * c.vx[b];
-    c.y[b] += dt * c.vy[b];
-    c.z[b] += dt * c.vz[b];
-    Quaternion q = c.orientation(b);
-    Vec3 lb = q.rotate_inverse({c.lx[b], c.ly[b], c.lz[b]});
-    turn_about_body_axis(q, lb, 0, c.ii1[b], 0.5 * dt);
-    turn_about_body_axis(q, lb, 1, c.ii2[b], 0.5 * dt);
-    turn_about_body_axis(q, lb, 2, c.ii3[b], dt);
-    turn_about_body_axis(q, lb, 1, c.ii2[b], 0.5 * dt);
-    turn_about_body_axis(q, lb, 0, c.ii1[b], 0.5 * dt);
-    q = q.normalized();
-    c.qw[b] = q.w;
-    c.qx[b] = q.x;
-    c.qy[b] = q.y;
-    c.qz[b] = q.z;
-    const Vec3 w = q.rotate({lb.x * c.ii1[b], lb.y * c.ii2[b], lb.z * c.ii3[b]});
-    c.wx[b] = w.x;
-    c.wy[b] = w.y;
-    c.wz[b] = w.z;
-    c.place_members(static_cast<std::size_t>(b), p);
-    if (track) {
-      for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
-        const std::uint32_t e = c.member_slot[k];
+    const double qw = c.qw[b], qx = c.qx[b], qy = c.qy[b], qz = c.qz[b];
+    const double xx = qx * qx, yy = qy * qy, zz = qz * qz;
+    const double xy = qx * qy, xz = qx * qz, yz = qy * qz;
+    const double wxq = qw * qx, wyq = qw * qy, wzq = qw * qz;
+    const double r00 = 1 - 2 * (yy + zz), r01 = 2 * (xy - wzq), r02 = 2 * (xz + wyq);
+    const double r10 = 2 * (xy + wzq), r11 = 1 - 2 * (xx + zz), r12 = 2 * (yz - wxq);
+    const double r20 = 2 * (xz - wyq), r21 = 2 * (yz + wxq), r22 = 1 - 2 * (xx + yy);
+    const Vec3 w{c.wx[b], c.wy[b], c.wz[b]};
+    const Vec3 centre{c.x[b], c.y[b], c.z[b]};
+    const Vec3 v{c.vx[b], c.vy[b], c.vz[b]};
+    for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
+      const std::uint32_t e = c.member_slot[k];
+      const double b0 = c.bx[k], b1 = c.by[k], b2 = c.bz[k];
+      const Vec3 r{r00 * b0 + r01 * b1 + r02 * b2, r10 * b0 + r11 * b1 + r12 * b2,
+                   r20 * b0 + r21 * b1 + r22 * b2};
+      const Vec3 ve = v + cross(w, r);
+      p.x[e] = centre.x + r.x;
+      p.y[e] = centre.y + r.y;
+      p.z[e] = centre.z + r.z;
+      p.vx[e] = ve.x;
+      p.vy[e] = ve.y;
+      p.vz[e] = ve.z;
+      p.wx[e] = w.x;
+      p.wy[e] = w.y;
+      p.wz[e] = w.z;
+      if (track) {
         const double dx = p.x[e] - x_ref_[e];
         const double dy = p.y[e] - y_ref_[e];
         const double dz = p.z[e] - z_ref_[e];

@@ -125,11 +125,22 @@ StateDiagnostics Diagnostics::measure(const engine::Simulation& sim) const {
     d.max_overlap_rel = std::max(d.max_overlap_rel, (p.radius[s] - dist) / p.radius[s]);
   }
 
+  // Net force per body: a free sphere's, or a clump's (its members' forces
+  // summed, gravity included).
   double net_sum = 0;
+  std::size_t bodies = 0;
   for (std::size_t i = 0; i < p.size(); ++i) {
-    net_sum += std::sqrt(p.fx[i] * p.fx[i] + p.fy[i] * p.fy[i] + p.fz[i] * p.fz[i]);
+    if (p.clump[i] == state::ParticleStore::no_clump) {
+      net_sum += std::sqrt(p.fx[i] * p.fx[i] + p.fy[i] * p.fy[i] + p.fz[i] * p.fz[i]);
+      ++bodies;
+    }
   }
-  d.mean_unbalanced_force = p.empty() ? 0.0 : net_sum / static_cast<double>(p.size());
+  const auto& c = sim.clumps();
+  for (std::size_t b = 0; b < c.size(); ++b) {
+    net_sum += std::sqrt(c.fx[b] * c.fx[b] + c.fy[b] * c.fy[b] + c.fz[b] * c.fz[b]);
+    ++bodies;
+  }
+  d.mean_unbalanced_force = bodies == 0 ? 0.0 : net_sum / static_cast<double>(bodies);
   d.mean_contact_force =
       contact_forces == 0 ? 0.0 : contact_force_sum / static_cast<double>(contact_forces);
   d.unbalanced_force_ratio = d.mean_contact_force > 0
@@ -139,13 +150,19 @@ StateDiagnostics Diagnostics::measure(const engine::Simulation& sim) const {
 }
 
 std::vector<std::int64_t> coordination(const engine::Simulation& sim) {
+  // Contact points per body (a clump's sub-spheres share their body's count).
   const auto& pairs = sim.pair_contacts();
-  std::vector<std::int64_t> z(sim.particles().size(), 0);
+  const auto index = state::body_index(sim.particles(), sim.clumps());
+  std::vector<std::int64_t> per_body(index.bodies, 0);
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     if (pairs.touching(k)) {
-      ++z[pairs.i[k]];
-      ++z[pairs.j[k]];
+      ++per_body[index.body_of_element[pairs.i[k]]];
+      ++per_body[index.body_of_element[pairs.j[k]]];
     }
+  }
+  std::vector<std::int64_t> z(sim.particles().size(), 0);
+  for (std::size_t e = 0; e < z.size(); ++e) {
+    z[e] = per_body[index.body_of_element[e]];
   }
   return z;
 }

@@ -86,6 +86,9 @@ std::vector<std::int64_t> check_initial_overlaps(const io::ParticleInput& input,
   broad.build({p.x.data(), p.y.data(), p.z.data(), p.radius.data(), p.size()});
   std::vector<std::int64_t> z(p.size(), 0);
   for (const auto& pair : broad.pairs()) {
+    if (p.clump[pair.i] != state::ParticleStore::no_clump && p.clump[pair.i] == p.clump[pair.j]) {
+      continue;  // sub-spheres of one clump overlap by design
+    }
     const double d =
         std::hypot(p.x[pair.j] - p.x[pair.i], p.y[pair.j] - p.y[pair.i], p.z[pair.j] - p.z[pair.i]);
     const double overlap = p.radius[pair.i] + p.radius[pair.j] - d;
@@ -193,6 +196,26 @@ void write_snapshot(const fs::path& path, const engine::Simulation& sim,
   io::VtuArray angular{"angular_velocity", 3, std::vector<double>(3 * n), {}};
   io::VtuArray id{"id", 1, {}, std::vector<std::int64_t>(n)};
   io::VtuArray coord{"coordination", 1, {}, coordination_of_slot};
+  // Clumps: each sub-sphere carries its body's id (-1: a free sphere), equivalent
+  // diameter and orientation (quaternion w, x, y, z of the body frame).
+  const auto& clumps = sim.clumps();
+  io::VtuArray body{"body", 1, {}, std::vector<std::int64_t>(n, -1)};
+  io::VtuArray diameter{"d_e", 1, std::vector<double>(n), {}};
+  io::VtuArray orientation{"orientation", 4, std::vector<double>(4 * n), {}};
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto c = p.clump[i];
+    if (c == state::ParticleStore::no_clump) {
+      diameter.float64[i] = 2 * p.radius[i];
+      orientation.float64[4 * i] = 1;
+      continue;
+    }
+    body.int64[i] = static_cast<std::int64_t>(clumps.id[c]);
+    diameter.float64[i] = clumps.diameter[c];
+    orientation.float64[4 * i] = clumps.qw[c];
+    orientation.float64[4 * i + 1] = clumps.qx[c];
+    orientation.float64[4 * i + 2] = clumps.qy[c];
+    orientation.float64[4 * i + 3] = clumps.qz[c];
+  }
   for (std::size_t i = 0; i < n; ++i) {
     velocity.float64[3 * i] = p.vx[i];
     velocity.float64[3 * i + 1] = p.vy[i];
@@ -202,7 +225,12 @@ void write_snapshot(const fs::path& path, const engine::Simulation& sim,
     angular.float64[3 * i + 2] = p.wz[i];
     id.int64[i] = static_cast<std::int64_t>(p.handle[i].key());
   }
-  io::write_vertex_vtu(path, p.x, p.y, p.z, {radius, velocity, angular, id, coord});
+  if (clumps.empty()) {
+    io::write_vertex_vtu(path, p.x, p.y, p.z, {radius, velocity, angular, id, coord});
+  } else {
+    io::write_vertex_vtu(path, p.x, p.y, p.z,
+                         {radius, velocity, angular, id, coord, body, diameter, orientation});
+  }
 }
 
 std::string duration_text(double s) {
@@ -275,7 +303,7 @@ RunResult run(const RunOptions& options) {
     io::ParticleInput input = io::read_particle_file(config);
     initial_coordination = check_initial_overlaps(input, config);
     recorder.box = make_escape_box(input.particles, config.escape_factor);
-    sim.emplace(config.simulation, std::move(input.particles), source);
+    sim.emplace(config.simulation, std::move(input.particles), std::move(input.clumps), source);
   } else {
     io::Checkpoint checkpoint = io::read_checkpoint(restart);
     if (checkpoint.config_hash != config.physics_hash) {
@@ -286,7 +314,9 @@ RunResult run(const RunOptions& options) {
     }
     recorder.restore(checkpoint.attachments, restart.string());
     checkpoint_threads = checkpoint.threads;
-    sim.emplace(config.simulation, checkpoint.particles, source);
+    state::ClumpStore clumps = checkpoint.clumps;
+    clumps.shapes = io::read_shapes(config);
+    sim.emplace(config.simulation, checkpoint.particles, std::move(clumps), source);
     if (std::bit_cast<std::uint64_t>(sim->timestep()) !=
         std::bit_cast<std::uint64_t>(checkpoint.timestep)) {
       throw InputError(fmt::format("{}: timestep {:.17g} s differs from this config's {:.17g} s",
@@ -392,7 +422,8 @@ RunResult run(const RunOptions& options) {
         {"physics_hash", hex(config.physics_hash)},
         {"seed", config.seed},
         {"threads", config.simulation.threads},
-        {"particles", sim->particles().size()},
+        {"particles", sim->particles().size()},  // spheres, sub-spheres of clumps included
+        {"clumps", sim->clumps().size()},
         {"steps", sim->step_count()},
         {"steps_planned", total},
         {"time", sim->time()},

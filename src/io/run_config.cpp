@@ -7,6 +7,9 @@
 //   "bed.toml:7: simulation.duration = '-1' is not allowed (allowed: a time > 0 [s])".
 #include "crushdem/io/run_config.hpp"
 
+#include "crushdem/core/quaternion.hpp"
+#include "crushdem/geometry/shape_template.hpp"
+
 #include <fmt/format.h>
 
 #include <toml++/toml.h>
@@ -288,13 +291,46 @@ void read_simulation(const toml::table& t, const std::string& file, RunConfig& c
 }
 
 void read_particles(const toml::table& t, const std::string& file, RunConfig& c) {
-  const Section s(t, "particles", file, {"file", "density", "overlap_tolerance"});
+  const Section s(t, "particles", file,
+                  {"file", "clump_file", "shapes", "density", "overlap_tolerance"});
   auto name = s.string("file", "a CSV file with columns x,y,z,r (relative to the config file)");
-  if (!name || name->empty()) {
-    throw InputError(file, "particles.file", name ? "" : "(missing)",
-                     "a CSV file with columns x,y,z,r [m] (relative to the config file)");
+  auto clump_name = s.string("clump_file",
+                             "a CSV file with columns shape,x,y,z,d,qw,qx,qy,qz (relative to the "
+                             "config file)");
+  if (name && clump_name) {
+    throw InputError(file, "particles.clump_file", *clump_name,
+                     "either particles.file (spheres) or particles.clump_file (clumps), not both");
   }
-  c.particles.file = *name;
+  if (clump_name) {
+    if (clump_name->empty()) {
+      throw InputError(file, "particles.clump_file", "", "a CSV file name");
+    }
+    c.particles.clump_file = *clump_name;
+    const toml::node* shapes = s.find("shapes");
+    const auto* list = shapes != nullptr ? shapes->as_array() : nullptr;
+    if (list == nullptr || list->empty()) {
+      throw InputError(file, "particles.shapes", shapes != nullptr ? shown(*shapes) : "(missing)",
+                       "a non-empty array of shape files, e.g. [\"../shapes/A.toml\"] (with "
+                       "particles.clump_file)");
+    }
+    for (const auto& item : *list) {
+      const auto* text = item.as_string();
+      if (text == nullptr || text->get().empty()) {
+        s.fail("shapes", item, "shape file names (strings)");
+      }
+      c.particles.shapes.emplace_back(text->get());
+    }
+  } else {
+    if (!name || name->empty()) {
+      throw InputError(file, "particles.file", name ? "" : "(missing)",
+                       "a CSV file with columns x,y,z,r [m] (relative to the config file), or "
+                       "particles.clump_file with particles.shapes for clumps");
+    }
+    if (s.has("shapes")) {
+      s.fail("shapes", *s.find("shapes"), "only with particles.clump_file");
+    }
+    c.particles.file = *name;
+  }
   s.number_into(c.particles.density, "density", "a density > 0 [kg/m^3]", positive);
   s.number_into(c.particles.overlap_tolerance, "overlap_tolerance",
                 "a fraction >= 0 of the smaller radius", non_negative);
@@ -420,6 +456,9 @@ std::uint64_t physics_hash(const RunConfig& c) {
       s.gravity.z, s.local_damping, s.neighbour_skin, c.seed, c.escape_factor, c.particles.density,
       k.law, k.friction, k.normal_stiffness, k.effective_modulus, k.tangential_stiffness,
       k.stiffness_ratio, k.normal_damping, k.restitution, k.shear_modulus, k.poisson_ratio);
+  for (const auto& shape : c.particles.shapes) {
+    text += " shape=" + shape.filename().string();
+  }
   for (const auto& w : s.walls) {
     text += fmt::format(" wall={} n={:a},{:a},{:a} v={:a},{:a},{:a}", w.name, w.normal.x,
                         w.normal.y, w.normal.z, w.velocity.x, w.velocity.y, w.velocity.z);
@@ -481,7 +520,15 @@ RunConfig read_run_config(const std::filesystem::path& file) {
   contact::validate_contact_law(c.simulation.contact, name);
 
   const std::filesystem::path base = file.parent_path();
-  if (c.particles.file.is_relative()) {
+  if (!c.particles.clump_file.empty() && c.particles.clump_file.is_relative()) {
+    c.particles.clump_file = base / c.particles.clump_file;
+  }
+  for (auto& shape : c.particles.shapes) {
+    if (shape.is_relative()) {
+      shape = base / shape;
+    }
+  }
+  if (!c.particles.file.empty() && c.particles.file.is_relative()) {
     c.particles.file = base / c.particles.file;
   }
   if (c.output.directory.empty()) {
@@ -493,7 +540,93 @@ RunConfig read_run_config(const std::filesystem::path& file) {
   return c;
 }
 
+std::vector<geometry::ShapeTemplate> read_shapes(const RunConfig& config) {
+  std::vector<geometry::ShapeTemplate> shapes;
+  for (const auto& path : config.particles.shapes) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+      throw InputError(config.source.string(), "particles.shapes", path.string(),
+                       "existing shape files (format: docs/shapes.md)");
+    }
+    shapes.push_back(geometry::load_shape_template(path));
+  }
+  return shapes;
+}
+
+namespace {
+
+ParticleInput read_clump_file(const RunConfig& config) {
+  const auto& file = config.particles.clump_file;
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file, ec)) {
+    throw InputError(config.source.string(), "particles.clump_file", file.string(),
+                     "an existing CSV file with columns shape,x,y,z,d,qw,qx,qy,qz");
+  }
+  ParticleInput input;
+  input.clumps.shapes = read_shapes(config);
+  std::vector<CsvColumnSpec> spec{{"shape", CsvValue::non_negative_integer},
+                                  {"x"},
+                                  {"y"},
+                                  {"z"},
+                                  {"d", CsvValue::positive},
+                                  {"qw"},
+                                  {"qx"},
+                                  {"qy"},
+                                  {"qz"}};
+  for (const char* v : {"vx", "vy", "vz", "wx", "wy", "wz"}) {
+    spec.push_back({v, CsvValue::finite, false});
+  }
+  const CsvTable table = read_csv(file, spec);
+  if (table.rows() == 0) {
+    throw InputError(file.string(), "rows", "0", "at least one clump");
+  }
+  auto col = [&](const char* name) -> const std::vector<double>* {
+    return table.has(name) ? &table.column(name) : nullptr;
+  };
+  const std::size_t n_shapes = input.clumps.shapes.size();
+  for (std::size_t i = 0; i < table.rows(); ++i) {
+    auto at = [i](const std::vector<double>* c) { return c != nullptr ? (*c)[i] : 0.0; };
+    const double shape = table.column("shape")[i];
+    if (shape >= static_cast<double>(n_shapes)) {
+      throw InputError(table.where(i), "shape", fmt::format("{}", shape),
+                       fmt::format("an index below {} into particles.shapes of {}", n_shapes,
+                                   config.source.string()));
+    }
+    const Quaternion q_file{at(col("qw")), at(col("qx")), at(col("qy")), at(col("qz"))};
+    if (!(q_file.norm() > 1e-6)) {
+      throw InputError(table.where(i), "qw,qx,qy,qz", fmt::format("({}, {}, {}, {})", q_file.w,
+                                                                  q_file.x, q_file.y, q_file.z),
+                       "a rotation quaternion (non-zero; it is normalised)");
+    }
+    const auto& shape_template = input.clumps.shapes[static_cast<std::size_t>(shape)];
+    // Body (principal) frame -> shape file frame: the principal axes as columns.
+    const auto& axes = shape_template.principal_axes();
+    const geometry::Matrix3 body_to_template = {{{axes[0].x, axes[1].x, axes[2].x},
+                                                 {axes[0].y, axes[1].y, axes[2].y},
+                                                 {axes[0].z, axes[1].z, axes[2].z}}};
+    state::ClumpInit init;
+    init.shape = static_cast<std::uint32_t>(shape);
+    init.diameter = table.column("d")[i];
+    init.density = config.particles.density;
+    init.position = {table.column("x")[i], table.column("y")[i], table.column("z")[i]};
+    init.orientation = q_file.normalized() * quaternion_from_matrix(body_to_template);
+    init.velocity = {at(col("vx")), at(col("vy")), at(col("vz"))};
+    init.angular_velocity = {at(col("wx")), at(col("wy")), at(col("wz"))};
+    const auto c = input.clumps.add(init, input.particles);
+    for (std::size_t k = input.clumps.member_begin[c]; k < input.clumps.member_begin[c + 1]; ++k) {
+      input.where.push_back(fmt::format("{} (sub-sphere {})", table.where(i),
+                                        k - input.clumps.member_begin[c]));
+    }
+  }
+  return input;
+}
+
+}  // namespace
+
 ParticleInput read_particle_file(const RunConfig& config) {
+  if (!config.particles.clump_file.empty()) {
+    return read_clump_file(config);
+  }
   const auto& file = config.particles.file;
   std::error_code ec;
   if (!std::filesystem::is_regular_file(file, ec)) {

@@ -1,1 +1,2 @@
 crushdem_add_test(test_run_driver SOURCES test_run_driver.cpp LIBS crushdem_experiment)
+crushdem_add_test(test_clump_run SOURCES test_clump_run.cpp LIBS crushdem_experiment)

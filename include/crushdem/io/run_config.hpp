@@ -23,6 +23,12 @@ namespace crushdem::io {
 
 struct ParticleFileSettings {
   std::filesystem::path file;  // CSV x,y,z,r [m] (+ optional vx,vy,vz [m/s], wx,wy,wz [rad/s])
+  // Clumps instead of spheres (exclusive with `file`): CSV shape,x,y,z,d,qw,qx,qy,qz
+  // (shape: 0-based index into `shapes`; x,y,z: centre of mass [m]; d: equivalent
+  // diameter [m]; q: rotation of the shape file's frame into the world, normalised
+  // on reading) + optional vx,vy,vz [m/s], wx,wy,wz [rad/s]. docs/clumps.md.
+  std::filesystem::path clump_file;
+  std::vector<std::filesystem::path> shapes;  // shape files (examples/shapes/*.toml)
   double density = 2650;       // [kg/m^3], > 0 (quartz sand)
   double overlap_tolerance =
       0.01;  // [-] deepest initial overlap allowed, fraction of the smaller radius
@@ -59,9 +65,13 @@ struct RunConfig {
 RunConfig read_run_config(const std::filesystem::path& file);
 
 struct ParticleInput {
-  state::ParticleStore particles;
+  state::ParticleStore particles;  // free spheres, and the clumps' sub-spheres
+  state::ClumpStore clumps;        // empty for a sphere run
   std::vector<std::string> where;  // "file:line" of the particle in each slot
 };
+
+// The shape templates named by particles.shapes, normalised to d_e = 1.
+std::vector<geometry::ShapeTemplate> read_shapes(const RunConfig& config);
 
 // Reads the particle CSV named by the config (relative paths are relative to
 // the config file). Throws InputError naming file:line for a bad row.
