@@ -1,7 +1,7 @@
-# One static library per module, in dependency order. Still to come:
-# breakage/ (and boundary/ sources: plane walls are header-only).
+# One static library per module, in dependency order. Still to come: breakage/.
 add_subdirectory(core)
 add_subdirectory(geometry)
+add_subdirectory(boundary)
 add_subdirectory(io)
 add_subdirectory(state)
 add_subdirectory(contact)

@@ -11,6 +11,7 @@ endfunction()
 
 add_subdirectory(core)
 add_subdirectory(geometry)
+add_subdirectory(boundary)
 add_subdirectory(io)
 add_subdirectory(state)
 add_subdirectory(contact)

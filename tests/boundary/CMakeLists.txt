@@ -1,0 +1,2 @@
+crushdem_add_test(test_triangle SOURCES test_triangle.cpp LIBS crushdem_geometry)
+crushdem_add_test(test_membrane SOURCES test_membrane.cpp LIBS crushdem_boundary)
