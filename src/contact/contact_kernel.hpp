@@ -282,6 +282,24 @@ class KernelFor final : public ContactKernel {
                    int threads) const override {
     detail::wall_forces(law_, particles, walls, dt, threads);
   }
+  void surface_forces(std::span<SurfaceContact> contacts) const override {
+    for (auto& c : contacts) {
+      const NormalResponse r =
+          law_.normal(ContactState{c.overlap, c.approach_speed, c.radius, HUGE_VAL, c.mass, HUGE_VAL});
+      // The servo's stiffness: 1.5 F_el / delta bounds dF/d(delta) for the
+      // linear (F / delta) and Hertz (1.5 F / delta) laws alike.
+      const NormalResponse elastic =
+          law_.normal(ContactState{c.overlap, 0.0, c.radius, HUGE_VAL, c.mass, HUGE_VAL});
+      // The dashpot: F(delta, 1 m/s) - F(delta, 0) = c_n for a closing contact.
+      const NormalResponse closing =
+          law_.normal(ContactState{c.overlap, 1.0, c.radius, HUGE_VAL, c.mass, HUGE_VAL});
+      c.normal_force = r.normal_force;
+      c.stiffness = 1.5 * elastic.normal_force / c.overlap;
+      if (c.dt > 0) {
+        c.stiffness += (closing.normal_force - elastic.normal_force) / c.dt;
+      }
+    }
+  }
   [[nodiscard]] double max_stiffness(double radius, double mass) const override {
     return law_.max_stiffness(radius, mass);
   }

@@ -103,6 +103,32 @@ Simulation::Simulation(const SimulationSettings& settings, state::ParticleStore 
   }
 
   kernel_ = contact::make_contact_kernel(s.contact);
+  if (s.cell) {
+    const auto& c = *s.cell;
+    const std::size_t nw = s.walls.size();
+    check_finite(c.bottom_wall < nw && c.top_wall < nw && c.bottom_wall != c.top_wall, source,
+                 "cell.platens", static_cast<double>(nw), "two distinct walls (bottom and top platen)");
+    check_finite(std::abs(s.walls[c.bottom_wall].normal.z - 1) < 1e-12, source,
+                 "cell.bottom_platen.normal", s.walls[c.bottom_wall].normal.z, "(0, 0, 1)");
+    check_finite(std::abs(s.walls[c.top_wall].normal.z + 1) < 1e-12, source,
+                 "cell.top_platen.normal", s.walls[c.top_wall].normal.z, "(0, 0, -1)");
+    check_finite(c.axial_stress > 0 && std::isfinite(c.axial_stress), source, "cell.axial_stress",
+                 c.axial_stress, "a stress > 0 [Pa]");
+    check_finite(c.platen_max_speed > 0 && std::isfinite(c.platen_max_speed), source,
+                 "cell.platen_max_speed", c.platen_max_speed, "a speed > 0 [m/s]");
+    check_finite(c.platen_relaxation > 0 && c.platen_relaxation <= 1, source,
+                 "cell.platen_relaxation", c.platen_relaxation, "a fraction in (0, 1]");
+    check_finite(c.leak_check_interval >= 1, source, "cell.leak_check_interval",
+                 c.leak_check_interval, "an interval >= 1 [steps]");
+    boundary::MembraneSettings m = c.membrane;
+    m.z_lo = s.walls[c.bottom_wall].point.z;  // the end rings lie on the platens
+    m.z_hi = s.walls[c.top_wall].point.z;
+    if (m.source == "membrane settings") {
+      m.source = source;
+    }
+    membrane_ = std::make_unique<boundary::Membrane>(m);
+    settings_.cell->membrane = m;
+  }
 
   // Critical timestep: the smallest sqrt(m/k) over the bodies (Hertz: Rayleigh).
   critical_dt_ = std::numeric_limits<double>::infinity();
@@ -203,6 +229,9 @@ void Simulation::step() {
     particles_.clear_forces();
     kernel_->pair_forces(particles_, pairs_, dt_, settings_.threads);
     kernel_->wall_forces(particles_, walls_, dt_, settings_.threads);
+    if (membrane_) {
+      membrane_forces();
+    }
     if (clumps_.empty()) {
       finish_forces_and_kick<false>(0.0);
     } else {
@@ -224,7 +253,12 @@ void Simulation::step() {
   timed(times_, Stage::broad_phase, [&] { update_neighbours(); });
   timed(times_, Stage::contact_forces,
         [&] { kernel_->pair_forces(particles_, pairs_, dt_, settings_.threads); });
-  timed(times_, Stage::boundary_forces, [&] { kernel_->wall_forces(particles_, walls_, dt_, settings_.threads); });
+  timed(times_, Stage::boundary_forces, [&] {
+    kernel_->wall_forces(particles_, walls_, dt_, settings_.threads);
+    if (membrane_) {
+      membrane_forces();
+    }
+  });
   timed(times_, Stage::integrate_second_half, [&] {
     if (with_clumps) {
       finish_forces_and_kick<true>(half);
@@ -232,9 +266,15 @@ void Simulation::step() {
     } else {
       finish_forces_and_kick<false>(half);
     }
+    if (membrane_) {
+      servo_cell();
+    }
   });
   time_ += dt_;
   ++step_;
+  if (membrane_ && step_ % static_cast<std::uint64_t>(settings_.cell->leak_check_interval) == 0) {
+    check_leaks();
+  }
 }
 
 void Simulation::run(std::uint64_t steps) {
@@ -656,6 +696,150 @@ void Simulation::sum_clump_forces_and_kick(double half_dt) {
       c.lz[b] += half_dt * t.z;
     }
     c.update_angular_velocity(static_cast<std::size_t>(b));
+  }
+}
+
+// The membrane: every sphere near it finds the facets it overlaps (O(1) per
+// sphere with the membrane's (theta, z) lookup); the law gives the normal force
+// (frictionless, the facet as a wall); the reaction goes to the facet's nodes by
+// the barycentric weights. Threads take static blocks of slots and their loads
+// are joined in thread order, so the loads' order is the slot order.
+void Simulation::membrane_forces() {
+  auto& p = particles_;
+  const auto& m = *membrane_;
+  const int threads = settings_.threads;
+  membrane_loads_per_thread_.resize(static_cast<std::size_t>(threads));
+  const auto n = static_cast<std::int64_t>(p.size());
+#pragma omp parallel num_threads(threads)
+  {
+    auto& loads = membrane_loads_per_thread_[static_cast<std::size_t>(omp_get_thread_num())];
+    loads.clear();
+    boundary::MembraneContactQuery query;
+#pragma omp for schedule(static)
+    for (std::int64_t i = 0; i < n; ++i) {
+      const Vec3 centre{p.x[i], p.y[i], p.z[i]};
+      m.find_contacts(centre, p.radius[i], query);
+      for (const auto& c : query.contacts) {
+        const Vec3 v_sphere{p.vx[i], p.vy[i], p.vz[i]};
+        const Vec3 v_surface = m.point_velocity(c.triangle, c.weights);
+        contact::SurfaceContact sc;
+        sc.overlap = c.overlap;
+        sc.approach_speed = dot(v_surface - v_sphere, c.normal);
+        sc.radius = p.radius[i];
+        sc.mass = p.mass[i];
+        sc.dt = dt_;
+        kernel_->surface_forces({&sc, 1});
+        const Vec3 f = sc.normal_force * c.normal;
+        p.fx[i] += f.x;
+        p.fy[i] += f.y;
+        p.fz[i] += f.z;
+        loads.push_back({c.triangle, c.weights, -f, sc.stiffness});
+      }
+    }
+  }
+  membrane_loads_.clear();
+  for (const auto& part : membrane_loads_per_thread_) {
+    membrane_loads_.insert(membrane_loads_.end(), part.begin(), part.end());
+  }
+}
+
+// The cell's servos, after the forces of the step: each platen gets the
+// velocity that closes the fraction `platen_relaxation` of its force error in
+// one step against the stiffness of its contacts (PFC's wall servo), capped;
+// the membrane then moves its nodes (its own servo, docs/membrane.md) with its
+// end rings on the platens where they will be after the next drift.
+void Simulation::servo_cell() {
+  auto& cell = *settings_.cell;
+  auto& m = *membrane_;
+  auto& bottom = walls_.walls[cell.bottom_wall];
+  auto& top = walls_.walls[cell.top_wall];
+  const double height = top.point.z - bottom.point.z;
+  const double volume = m.enclosed_volume();
+  const double area = volume / height;
+  // The platens move symmetrically (equal speeds towards or away from each
+  // other), driven by the error of the mean axial force: two independent servos
+  // would let the whole sample drift along the axis against local damping.
+  double force_sum = 0;      // [N] normal forces of the particles on both platens
+  double stiffness_sum = 0;  // [N/m] of their contacts (dashpot included)
+  for (const std::size_t w : {cell.bottom_wall, cell.top_wall}) {
+    const auto& wall = walls_.walls[w];
+    for (std::size_t e = 0; e < walls_.size(); ++e) {
+      if (walls_.wall[e] != w || walls_.touching[e] == 0) {
+        continue;
+      }
+      force_sum -= dot(Vec3{walls_.fx[e], walls_.fy[e], walls_.fz[e]}, wall.normal);
+      const auto s = walls_.slot[e];
+      contact::SurfaceContact sc;
+      sc.overlap = particles_.radius[s] -
+                   dot(Vec3{particles_.x[s], particles_.y[s], particles_.z[s]} - wall.point, wall.normal);
+      sc.radius = particles_.radius[s];
+      sc.mass = particles_.mass[s];
+      sc.dt = dt_;
+      if (sc.overlap > 0) {
+        kernel_->surface_forces({&sc, 1});
+        stiffness_sum += sc.stiffness;
+      }
+    }
+  }
+  // Moving both platens in by dx changes the mean force by (k_sum / 2) dx.
+  const double error = cell.axial_stress * area - 0.5 * force_sum;  // > 0: push further in
+  double speed = stiffness_sum > 0 ? cell.platen_relaxation * error / (0.5 * stiffness_sum * dt_)
+                                   : cell.platen_max_speed;
+  speed = std::clamp(speed, -cell.platen_max_speed, cell.platen_max_speed);
+  bottom.velocity = speed * bottom.normal;
+  top.velocity = speed * top.normal;
+  const double axial_sum = force_sum;
+  cell_state_.axial_stress = 0.5 * axial_sum / area;
+  // Radial stress: the particles' radial forces on the membrane over the
+  // lateral area of the equivalent cylinder 2 pi r_eq H, r_eq = sqrt(V_T / (pi H))
+  // (edge and vertex contacts push off the facet normals, so F . n_facet over
+  // the facet area would read some 1% low on a coarse mesh).
+  double radial_force = 0;
+  const auto nodes = m.nodes();
+  const auto triangles = m.triangles();
+  for (const auto& load : membrane_loads_) {
+    const auto& tri = triangles[load.triangle];
+    const Vec3 point = load.weights[0] * nodes[tri[0]] + load.weights[1] * nodes[tri[1]] +
+                       load.weights[2] * nodes[tri[2]];
+    const double rho = std::hypot(point.x, point.y);
+    if (rho > 0) {
+      radial_force += (load.force.x * point.x + load.force.y * point.y) / rho;
+    }
+  }
+  cell_state_.radial_stress =
+      radial_force / (2 * std::numbers::pi * std::sqrt(area / std::numbers::pi) * height);
+  cell_state_.area = area;
+  cell_state_.height = height;
+  cell_state_.volume = volume;
+  cell_state_.membrane_contacts = membrane_loads_.size();
+  // Same expression as the drift's wall.point += velocity * dt: the end rings
+  // land exactly on the platens.
+  const double z_lo = bottom.point.z + bottom.velocity.z * dt_;
+  const double z_hi = top.point.z + top.velocity.z * dt_;
+  cell_state_.membrane = m.update(dt_, z_lo, z_hi, membrane_loads_);
+}
+
+void Simulation::set_cell_targets(double axial_stress, double confining_pressure) {
+  if (!membrane_) {
+    throw RuntimeFault("set_cell_targets: the simulation has no triaxial cell");
+  }
+  if (!(axial_stress > 0) || !std::isfinite(axial_stress)) {
+    throw InputError("cell targets", "axial_stress", fmt::format("{}", axial_stress), "a stress > 0 [Pa]");
+  }
+  settings_.cell->axial_stress = axial_stress;
+  membrane_->set_confining_pressure(confining_pressure);
+}
+
+void Simulation::check_leaks() const {
+  const auto& p = particles_;
+  const auto leaks = membrane_->find_leaks(p.x, p.y, p.z);
+  if (!leaks.empty()) {
+    const auto& leak = leaks.front();
+    throw RuntimeFault(fmt::format("step {}, t = {:.6g} s: particle id {} leaked out of the cell: {} "
+                                   "({} particle(s) outside; the membrane may be too coarse or its "
+                                   "servo too fast for this sample)",
+                                   step_, time_, p.handle[leak.particle].key(),
+                                   boundary::leak_message(leak), leaks.size()));
   }
 }
 

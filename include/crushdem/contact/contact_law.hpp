@@ -20,6 +20,7 @@
 // Both: tangential spring history rotated with the contact plane, Coulomb
 // limit |F_t| <= mu F_n with the spring rescaled while sliding.
 #include <memory>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -55,6 +56,23 @@ struct PairContacts;
 struct WallContacts;
 struct PlaneWallView;
 
+// A sphere pressed against a deformable surface (the triaxial membrane's
+// facets): frictionless, so the law gives only the normal force. Filled in by
+// the caller (overlap, approach speed, radius, mass); the kernel writes
+// normal_force and stiffness.
+struct SurfaceContact {
+  double overlap = 0;         // [m] > 0
+  double approach_speed = 0;  // [m/s] > 0 closing
+  double radius = 0;          // [m] of the sphere (the surface counts as a wall: infinite radius)
+  double mass = 0;            // [kg] of the sphere's body
+  double dt = 0;              // [s] the timestep: the stiffness includes the dashpot's c_n / dt
+  double normal_force = 0;    // [N] >= 0, out
+  // [N/m] out: what a servo must assume a displacement per step costs in force,
+  // an upper bound of dF_n/d(overlap) plus the dashpot's c_n / dt (a boundary
+  // moved by dx in one step changes the force by about this times dx).
+  double stiffness = 0;
+};
+
 // The force kernels of one law, instantiated for it. One virtual call per step
 // and stage, never per contact.
 class ContactKernel {
@@ -68,6 +86,8 @@ public:
   // Wall contacts (candidate entries); adds into the particles' arrays.
   virtual void wall_forces(state::ParticleStore& particles, WallContacts& walls, double dt,
                            int threads) const = 0;
+  // Normal forces of sphere-surface contacts (membrane facets), frictionless.
+  virtual void surface_forces(std::span<SurfaceContact> contacts) const = 0;
   // Largest contact stiffness a particle of this radius and mass can see [N/m]
   // (for the critical timestep; Hertz: at an overlap of 1% of the radius).
   [[nodiscard]] virtual double max_stiffness(double radius, double mass) const = 0;

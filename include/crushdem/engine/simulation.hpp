@@ -22,9 +22,11 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "crushdem/boundary/membrane.hpp"
 #include "crushdem/boundary/plane_wall.hpp"
 #include "crushdem/contact/broad_phase.hpp"
 #include "crushdem/contact/contact_law.hpp"
@@ -45,6 +47,19 @@ struct TimestepSettings {
   bool density_scaling = false;
 };
 
+// The triaxial cell (DESIGN.md section 3, docs/triaxial.md): two of the walls
+// are the platens, a flexible membrane closes the sides. Membrane contacts are
+// frictionless and use the contact law's normal force (the facet as a wall).
+struct CellSettings {
+  boundary::MembraneSettings membrane;
+  std::size_t bottom_wall = 0;    // index into walls: the bottom platen (normal +z)
+  std::size_t top_wall = 1;       // the top platen (normal -z)
+  double axial_stress = 0;        // [Pa] target axial stress of the platen servo, > 0
+  double platen_max_speed = 0;    // [m/s] cap on each platen's servo speed, > 0
+  double platen_relaxation = 0.5; // [-] fraction of the force error closed per step, (0, 1]
+  int leak_check_interval = 100;  // [steps] between leak checks (RuntimeFault on a leak), >= 1
+};
+
 struct SimulationSettings {
   TimestepSettings time;
   Vec3 gravity{0, 0, -9.81};    // [m/s^2]
@@ -54,6 +69,18 @@ struct SimulationSettings {
   bool spatial_sort = false;    // re-sort slots in Morton order at each rebuild (see docs/physics.md)
   contact::ContactLawSettings contact;
   std::vector<boundary::PlaneWall> walls;
+  std::optional<CellSettings> cell;  // a triaxial cell: platens + membrane
+};
+
+// What the cell's servos measured at the last force evaluation.
+struct CellState {
+  double axial_stress = 0;         // [Pa] mean of the platens' normal forces / area
+  double radial_stress = 0;        // [Pa] particle normal forces on the membrane / its area
+  double area = 0;                 // [m^2] mean cross-section V_T / H
+  double height = 0;               // [m] between the platens
+  double volume = 0;               // [m^3] V_T enclosed by membrane and platens
+  std::size_t membrane_contacts = 0;
+  boundary::ServoReport membrane;  // the membrane servo's last report
 };
 
 enum class Stage { integrate_first_half, broad_phase, contact_forces, boundary_forces,
@@ -94,6 +121,13 @@ public:
   [[nodiscard]] const contact::PairContacts& pair_contacts() const { return pairs_; }
   [[nodiscard]] const contact::WallContacts& wall_contacts() const { return walls_; }
   [[nodiscard]] const contact::BroadPhase& broad_phase() const { return *broad_phase_; }
+  // The triaxial cell (nullptr without one).
+  [[nodiscard]] const boundary::Membrane* membrane() const { return membrane_.get(); }
+  [[nodiscard]] boundary::Membrane* membrane() { return membrane_.get(); }
+  [[nodiscard]] const CellState& cell_state() const { return cell_state_; }
+  [[nodiscard]] const std::vector<boundary::FacetLoad>& membrane_loads() const { return membrane_loads_; }
+  // New targets of the cell's servos (a new stress stage) [Pa], > 0.
+  void set_cell_targets(double axial_stress, double confining_pressure);
   [[nodiscard]] const StageTimes& stage_times() const { return times_; }
 
   // Diagnostics (computed on demand, real masses).
@@ -129,6 +163,9 @@ private:
   void finish_forces_and_kick(double half_dt);
   void sum_clump_forces_and_kick(double half_dt);
   void apply_density_scaling();
+  void membrane_forces();
+  void servo_cell();
+  void check_leaks() const;
   void sort_spatially();
 
   SimulationSettings settings_;
@@ -149,6 +186,10 @@ private:
   bool forces_valid_ = false;
   bool force_rebuild_ = true;
   StageTimes times_;
+  std::unique_ptr<boundary::Membrane> membrane_;
+  std::vector<boundary::FacetLoad> membrane_loads_;
+  std::vector<std::vector<boundary::FacetLoad>> membrane_loads_per_thread_;
+  CellState cell_state_;
 };
 
 }  // namespace crushdem::engine
