@@ -124,6 +124,7 @@ Membrane::Membrane(const MembraneSettings& settings) : settings_(settings) {
                  std::min(settings_.radius * two_pi / n_around_, (z_hi_ - z_lo_) / (n_rings_ - 1));
   build_mesh();
   rebuild_lookup();
+  update_facet_bounds();
 }
 
 std::size_t Membrane::node_index(int ring, int k) const {
@@ -580,6 +581,11 @@ void Membrane::find_contacts(const Vec3& centre, double radius, MembraneContactQ
   }
 
   for (std::uint32_t t : query.candidates) {
+    const Vec3 to_centre = centre - facet_centre_[t];
+    const double reach = radius + facet_radius_[t];
+    if (dot(to_centre, to_centre) >= reach * reach) {
+      continue;  // beyond the facet's bounding sphere
+    }
     const TriangleNodes& tri = triangles_[t];
     const Vec3& a = nodes_[tri[0]];
     const Vec3& b = nodes_[tri[1]];
@@ -805,7 +811,24 @@ ServoReport Membrane::update(double dt, double z_lo, double z_hi,
   if (lookup_is_stale()) {
     rebuild_lookup();
   }
+  update_facet_bounds();
   return report;
+}
+
+// Each facet's bounding sphere (centroid, largest squared corner distance):
+// find_contacts rejects most candidate facets with one distance test.
+void Membrane::update_facet_bounds() {
+  facet_centre_.resize(triangles_.size());
+  facet_radius_.resize(triangles_.size());
+  for (std::size_t t = 0; t < triangles_.size(); ++t) {
+    const Vec3& a = nodes_[triangles_[t][0]];
+    const Vec3& b = nodes_[triangles_[t][1]];
+    const Vec3& c = nodes_[triangles_[t][2]];
+    const Vec3 m = (1.0 / 3.0) * (a + b + c);
+    const double r2 = std::max({dot(a - m, a - m), dot(b - m, b - m), dot(c - m, c - m)});
+    facet_centre_[t] = m;
+    facet_radius_[t] = std::sqrt(r2);
+  }
 }
 
 void Membrane::set_confining_pressure(double pressure) {
@@ -852,6 +875,7 @@ void Membrane::set_state(const MembraneState& state) {
     nodes_[node_index(n_rings_ - 1, k)].z = z_hi_;
   }
   rebuild_lookup();
+  update_facet_bounds();
 }
 
 }  // namespace crushdem::boundary

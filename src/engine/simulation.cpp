@@ -781,15 +781,33 @@ void Simulation::servo_cell() {
       }
     }
   }
+  // The membrane carries part of the axial load: its end rings are pulled in
+  // under the corner particles, and the tilted end facets push the sample
+  // along the axis (some 10% of the load at 24 facets around). The sample's
+  // axial stress counts it: the axial components of the membrane's pushes,
+  // compressive above mid-height when downwards and below it when upwards.
+  double membrane_axial = 0;  // [N] mean compressive axial force of the membrane's two halves
+  {
+    const double z_mid = 0.5 * (bottom.point.z + top.point.z);
+    const auto nodes = m.nodes();
+    const auto triangles = m.triangles();
+    for (const auto& load : membrane_loads_) {
+      const auto& tri = triangles[load.triangle];
+      const double z = load.weights[0] * nodes[tri[0]].z + load.weights[1] * nodes[tri[1]].z +
+                       load.weights[2] * nodes[tri[2]].z;
+      membrane_axial += (z > z_mid ? 0.5 : -0.5) * load.force.z;
+    }
+  }
   // Moving both platens in by dx changes the mean force by (k_sum / 2) dx.
-  const double error = cell.axial_stress * area - 0.5 * force_sum;  // > 0: push further in
+  const double error = cell.axial_stress * area - 0.5 * force_sum - membrane_axial;  // > 0: push in
   double speed = stiffness_sum > 0 ? cell.platen_relaxation * error / (0.5 * stiffness_sum * dt_)
                                    : cell.platen_max_speed;
   speed = std::clamp(speed, -cell.platen_max_speed, cell.platen_max_speed);
   bottom.velocity = speed * bottom.normal;
   top.velocity = speed * top.normal;
-  const double axial_sum = force_sum;
+  const double axial_sum = force_sum + 2 * membrane_axial;
   cell_state_.axial_stress = 0.5 * axial_sum / area;
+  cell_state_.platen_stress = 0.5 * force_sum / area;
   // Radial stress: the particles' radial forces on the membrane over the
   // lateral area of the equivalent cylinder 2 pi r_eq H, r_eq = sqrt(V_T / (pi H))
   // (edge and vertex contacts push off the facet normals, so F . n_facet over
@@ -817,6 +835,25 @@ void Simulation::servo_cell() {
   const double z_lo = bottom.point.z + bottom.velocity.z * dt_;
   const double z_hi = top.point.z + top.velocity.z * dt_;
   cell_state_.membrane = m.update(dt_, z_lo, z_hi, membrane_loads_);
+}
+
+void Simulation::set_contact_law(const contact::ContactLawSettings& law, const std::string& source) {
+  contact::validate_contact_law(law, source);
+  auto kernel = contact::make_contact_kernel(law);
+  if (!settings_.time.density_scaling) {
+    for (std::size_t i = 0; i < particles_.size(); ++i) {
+      const double r = particles_.radius[i];
+      const double m = particles_.mass[i];
+      const double critical =
+          kernel->critical_timestep(r, m, m / (4.0 / 3.0 * std::numbers::pi * r * r * r));
+      if (dt_ > critical) {
+        throw InputError(source, "contact", fmt::format("timestep {:.6g} s", dt_),
+                         fmt::format("a law whose critical timestep ({:.6g} s) is not below the run's", critical));
+      }
+    }
+  }
+  kernel_ = std::move(kernel);
+  settings_.contact = law;
 }
 
 void Simulation::set_cell_targets(double axial_stress, double confining_pressure) {

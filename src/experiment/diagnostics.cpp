@@ -1,5 +1,7 @@
 #include "crushdem/experiment/diagnostics.hpp"
 
+#include "crushdem/io/vtu.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -211,6 +213,54 @@ void check_state(const engine::Simulation& sim, const EscapeBox& box) {
           sim.step_count(), sim.time(), p.handle[i].key(), i, p.x[i], p.y[i], p.z[i], p.vx[i],
           p.vy[i], p.vz[i], box.lo.x, box.hi.x, box.lo.y, box.hi.y, box.lo.z, box.hi.z));
     }
+  }
+}
+
+void write_particle_vtu(const std::filesystem::path& path, const engine::Simulation& sim,
+                        const std::vector<std::int64_t>* coordination_override) {
+  const std::vector<std::int64_t> coordination_of_slot =
+      coordination_override != nullptr ? *coordination_override : coordination(sim);
+  const auto& p = sim.particles();
+  const std::size_t n = p.size();
+  io::VtuArray radius{"radius", 1, p.radius, {}};
+  io::VtuArray velocity{"velocity", 3, std::vector<double>(3 * n), {}};
+  io::VtuArray angular{"angular_velocity", 3, std::vector<double>(3 * n), {}};
+  io::VtuArray id{"id", 1, {}, std::vector<std::int64_t>(n)};
+  io::VtuArray coord{"coordination", 1, {}, coordination_of_slot};
+  // Clumps: each sub-sphere carries its body's id (-1: a free sphere), equivalent
+  // diameter and orientation (quaternion w, x, y, z of the body frame).
+  const auto& clumps = sim.clumps();
+  io::VtuArray body{"body", 1, {}, std::vector<std::int64_t>(n, -1)};
+  io::VtuArray diameter{"d_e", 1, std::vector<double>(n), {}};
+  io::VtuArray orientation{"orientation", 4, std::vector<double>(4 * n), {}};
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto c = p.clump[i];
+    if (c == state::ParticleStore::no_clump) {
+      diameter.float64[i] = 2 * p.radius[i];
+      orientation.float64[4 * i] = 1;
+      continue;
+    }
+    body.int64[i] = static_cast<std::int64_t>(clumps.id[c]);
+    diameter.float64[i] = clumps.diameter[c];
+    orientation.float64[4 * i] = clumps.qw[c];
+    orientation.float64[4 * i + 1] = clumps.qx[c];
+    orientation.float64[4 * i + 2] = clumps.qy[c];
+    orientation.float64[4 * i + 3] = clumps.qz[c];
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    velocity.float64[3 * i] = p.vx[i];
+    velocity.float64[3 * i + 1] = p.vy[i];
+    velocity.float64[3 * i + 2] = p.vz[i];
+    angular.float64[3 * i] = p.wx[i];
+    angular.float64[3 * i + 1] = p.wy[i];
+    angular.float64[3 * i + 2] = p.wz[i];
+    id.int64[i] = static_cast<std::int64_t>(p.handle[i].key());
+  }
+  if (clumps.empty()) {
+    io::write_vertex_vtu(path, p.x, p.y, p.z, {radius, velocity, angular, id, coord});
+  } else {
+    io::write_vertex_vtu(path, p.x, p.y, p.z,
+                         {radius, velocity, angular, id, coord, body, diameter, orientation});
   }
 }
 

@@ -7,6 +7,7 @@
 // a run restarted from that checkpoint: that is what makes the two
 // trajectories identical bit for bit (docs/checkpoints.md).
 #include "crushdem/experiment/run_driver.hpp"
+#include "crushdem/experiment/triaxial.hpp"
 
 #include <fmt/format.h>
 
@@ -187,52 +188,6 @@ std::string states_row(const engine::Simulation& sim, const StateDiagnostics& d)
   return row + "\n";
 }
 
-void write_snapshot(const fs::path& path, const engine::Simulation& sim,
-                    const std::vector<std::int64_t>& coordination_of_slot) {
-  const auto& p = sim.particles();
-  const std::size_t n = p.size();
-  io::VtuArray radius{"radius", 1, p.radius, {}};
-  io::VtuArray velocity{"velocity", 3, std::vector<double>(3 * n), {}};
-  io::VtuArray angular{"angular_velocity", 3, std::vector<double>(3 * n), {}};
-  io::VtuArray id{"id", 1, {}, std::vector<std::int64_t>(n)};
-  io::VtuArray coord{"coordination", 1, {}, coordination_of_slot};
-  // Clumps: each sub-sphere carries its body's id (-1: a free sphere), equivalent
-  // diameter and orientation (quaternion w, x, y, z of the body frame).
-  const auto& clumps = sim.clumps();
-  io::VtuArray body{"body", 1, {}, std::vector<std::int64_t>(n, -1)};
-  io::VtuArray diameter{"d_e", 1, std::vector<double>(n), {}};
-  io::VtuArray orientation{"orientation", 4, std::vector<double>(4 * n), {}};
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto c = p.clump[i];
-    if (c == state::ParticleStore::no_clump) {
-      diameter.float64[i] = 2 * p.radius[i];
-      orientation.float64[4 * i] = 1;
-      continue;
-    }
-    body.int64[i] = static_cast<std::int64_t>(clumps.id[c]);
-    diameter.float64[i] = clumps.diameter[c];
-    orientation.float64[4 * i] = clumps.qw[c];
-    orientation.float64[4 * i + 1] = clumps.qx[c];
-    orientation.float64[4 * i + 2] = clumps.qy[c];
-    orientation.float64[4 * i + 3] = clumps.qz[c];
-  }
-  for (std::size_t i = 0; i < n; ++i) {
-    velocity.float64[3 * i] = p.vx[i];
-    velocity.float64[3 * i + 1] = p.vy[i];
-    velocity.float64[3 * i + 2] = p.vz[i];
-    angular.float64[3 * i] = p.wx[i];
-    angular.float64[3 * i + 1] = p.wy[i];
-    angular.float64[3 * i + 2] = p.wz[i];
-    id.int64[i] = static_cast<std::int64_t>(p.handle[i].key());
-  }
-  if (clumps.empty()) {
-    io::write_vertex_vtu(path, p.x, p.y, p.z, {radius, velocity, angular, id, coord});
-  } else {
-    io::write_vertex_vtu(path, p.x, p.y, p.z,
-                         {radius, velocity, angular, id, coord, body, diameter, orientation});
-  }
-}
-
 std::string duration_text(double s) {
   if (!std::isfinite(s)) {
     return "?";
@@ -280,6 +235,10 @@ RunResult run(const RunOptions& options) {
   std::ostream* log = options.log;
   // ---- Input, all of it before any file is written.
   const io::RunConfig config = io::read_run_config(options.config);
+  if (config.triaxial) {
+    const TriaxialResult r = run_triaxial(options, config);
+    return {r.directory, r.steps, 0.0, r.state_hash};
+  }
   const std::string source = config.source.string();
   const fs::path dir = options.output.empty() ? config.output.directory : options.output;
 
@@ -388,7 +347,7 @@ RunResult run(const RunOptions& options) {
     recorder.states = states_header(*sim);
     if (snapshot_every > 0) {
       const std::string file = fmt::format("snapshots/step-{:012d}.vtu", 0);
-      write_snapshot(dir / file, *sim, initial_coordination);
+      write_particle_vtu(dir / file, *sim, &initial_coordination);
       recorder.snapshots.push_back({0.0, file});
       io::write_pvd(dir / "snapshots.pvd", recorder.snapshots);
     }
@@ -469,7 +428,7 @@ RunResult run(const RunOptions& options) {
       }
       if (snapshot) {
         const std::string file = fmt::format("snapshots/step-{:012d}.vtu", s);
-        write_snapshot(dir / file, *sim, coordination(*sim));
+        write_particle_vtu(dir / file, *sim);
         recorder.snapshots.push_back({sim->time(), file});
         io::write_pvd(dir / "snapshots.pvd", recorder.snapshots);
       }

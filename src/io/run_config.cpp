@@ -412,6 +412,183 @@ void read_walls(const toml::node& node, const std::string& file, RunConfig& c) {
   }
 }
 
+// Strings of an array key (shape files), nullopt when absent.
+std::vector<std::string> string_list(const Section& s, const std::string& key, const std::string& allowed) {
+  std::vector<std::string> out;
+  const toml::node* n = s.find(key);
+  if (n == nullptr) {
+    return out;
+  }
+  const auto* list = n->as_array();
+  if (list == nullptr) {
+    s.fail(key, *n, allowed);
+  }
+  for (const auto& item : *list) {
+    const auto* text = item.as_string();
+    if (text == nullptr || text->get().empty()) {
+      s.fail(key, item, allowed);
+    }
+    out.push_back(text->get());
+  }
+  return out;
+}
+
+std::vector<double> number_list(const Section& s, const std::string& key, const std::string& allowed,
+                                const std::function<bool(double)>& ok) {
+  std::vector<double> out;
+  const toml::node* n = s.find(key);
+  if (n == nullptr) {
+    return out;
+  }
+  const auto* list = n->as_array();
+  if (list == nullptr || list->empty()) {
+    s.fail(key, *n, allowed);
+  }
+  for (const auto& item : *list) {
+    double v = 0;
+    if (const auto* f = item.as_floating_point()) {
+      v = f->get();
+    } else if (const auto* i = item.as_integer()) {
+      v = static_cast<double>(i->get());
+    } else {
+      s.fail(key, item, allowed);
+    }
+    if (!std::isfinite(v) || !ok(v)) {
+      s.fail(key, item, allowed);
+    }
+    out.push_back(v);
+  }
+  return out;
+}
+
+void read_triaxial(const toml::table& root, const std::string& file, RunConfig& c) {
+  TriaxialSettings t;
+  {
+    const Section s(*root.get("cell")->as_table(), "cell", file,
+                    {"radius", "height", "n_around", "n_rings", "membrane_max_speed",
+                     "platen_max_speed", "membrane_relaxation", "platen_relaxation"});
+    auto need = [&](const char* key, const char* allowed) {
+      auto v = s.number(key, allowed, positive);
+      if (!v) {
+        throw InputError(file, s.full(key), "(missing)", allowed);
+      }
+      return *v;
+    };
+    t.radius = need("radius", "the sample cylinder's radius > 0 [m]");
+    t.height = need("height", "the sample cylinder's height > 0 [m]");
+    if (auto v = s.integer("n_around", "an integer >= 8 (membrane nodes per ring)",
+                           [](std::int64_t k) { return k >= 8 && k <= 4096; })) {
+      t.n_around = static_cast<int>(*v);
+    }
+    if (auto v = s.integer("n_rings", "an integer >= 2 (membrane rings)",
+                           [](std::int64_t k) { return k >= 2 && k <= 4096; })) {
+      t.n_rings = static_cast<int>(*v);
+    }
+    s.number_into(t.membrane_max_speed, "membrane_max_speed", "a speed > 0 [m/s]", positive);
+    s.number_into(t.platen_max_speed, "platen_max_speed", "a speed > 0 [m/s]", positive);
+    const auto fraction = [](double v) { return v > 0 && v <= 1; };
+    s.number_into(t.membrane_relaxation, "membrane_relaxation", "a fraction in (0, 1]", fraction);
+    s.number_into(t.platen_relaxation, "platen_relaxation", "a fraction in (0, 1]", fraction);
+  }
+  {
+    const toml::table* sample = sub_table(root, "sample", file);
+    if (sample == nullptr) {
+      throw InputError(file, "sample", "(missing)", "a table [sample] with count and d (or d_min, d_max)");
+    }
+    const Section s(*sample, "sample", file,
+                    {"shapes", "fractions", "count", "d", "d_min", "d_max", "density",
+                     "preparation_friction"});
+    for (const auto& shape : string_list(s, "shapes", "an array of shape files (strings)")) {
+      t.shapes.emplace_back(shape);
+    }
+    t.fractions = number_list(s, "fractions", "an array of fractions >= 0, one per shape", non_negative);
+    if (!t.fractions.empty() && t.fractions.size() != t.shapes.size()) {
+      s.fail("fractions", *s.find("fractions"), fmt::format("{} fractions, one per shape", t.shapes.size()));
+    }
+    auto count = s.integer("count", "a number of particles >= 1", [](std::int64_t v) { return v >= 1; });
+    if (!count) {
+      throw InputError(file, "sample.count", "(missing)", "a number of particles >= 1");
+    }
+    t.count = static_cast<std::size_t>(*count);
+    if (auto d = s.number("d", "an equivalent diameter > 0 [m]", positive)) {
+      if (s.has("d_min") || s.has("d_max")) {
+        s.fail("d", *s.find("d"), "either d or d_min and d_max");
+      }
+      t.d_min = t.d_max = *d;
+    } else {
+      auto lo = s.number("d_min", "an equivalent diameter > 0 [m]", positive);
+      auto hi = s.number("d_max", "an equivalent diameter >= d_min [m]", positive);
+      if (!lo || !hi) {
+        throw InputError(file, "sample.d", "(missing)", "d, or d_min and d_max [m]");
+      }
+      if (*hi < *lo) {
+        s.fail("d_max", *s.find("d_max"), fmt::format("a diameter >= d_min = {} [m]", *lo));
+      }
+      t.d_min = *lo;
+      t.d_max = *hi;
+    }
+    s.number_into(c.particles.density, "density", "a density > 0 [kg/m^3]", positive);
+    t.preparation_friction = c.simulation.contact.friction;
+    s.number_into(t.preparation_friction, "preparation_friction", "a friction coefficient >= 0",
+                  non_negative);
+  }
+  {
+    const toml::table* protocol = sub_table(root, "protocol", file);
+    if (protocol == nullptr) {
+      throw InputError(file, "protocol", "(missing)",
+                       "a table [protocol] with start_stress, end_stress and stages (or stresses)");
+    }
+    const Section s(*protocol, "protocol", file,
+                    {"start_stress", "end_stress", "stages", "stresses", "unload_to"});
+    if (s.has("stresses")) {
+      t.stresses = number_list(s, "stresses", "an array of stresses > 0 [Pa]", positive);
+    } else {
+      auto start = s.number("start_stress", "a stress > 0 [Pa]", positive);
+      auto end = s.number("end_stress", "a stress > start_stress [Pa]", positive);
+      auto stages = s.integer("stages", "an integer >= 1 (log-spaced stages after the start)",
+                              [](std::int64_t v) { return v >= 1 && v <= 1000; });
+      if (!start || !end || !stages) {
+        throw InputError(file, !start ? "protocol.start_stress" : !end ? "protocol.end_stress" : "protocol.stages",
+                         "(missing)", "start_stress [Pa], end_stress [Pa] and stages, or stresses = [...]");
+      }
+      if (!(*end > *start)) {
+        s.fail("end_stress", *s.find("end_stress"), fmt::format("a stress above start_stress = {} Pa", *start));
+      }
+      for (std::int64_t k = 0; k <= *stages; ++k) {
+        t.stresses.push_back(*start * std::pow(*end / *start, static_cast<double>(k) / static_cast<double>(*stages)));
+      }
+      if (auto unload = s.number("unload_to", "a stress > 0 and below end_stress [Pa]", positive)) {
+        if (!(*unload < *end)) {
+          s.fail("unload_to", *s.find("unload_to"), "a stress below end_stress [Pa]");
+        }
+        // Back down over the same log spacing until unload_to.
+        for (std::int64_t k = *stages - 1; k >= 0; --k) {
+          const double v = t.stresses[static_cast<std::size_t>(k)];
+          if (v <= *unload * (1 + 1e-12)) {
+            break;
+          }
+          t.stresses.push_back(v);
+        }
+        t.stresses.push_back(*unload);
+      }
+    }
+  }
+  if (const toml::table* eq = sub_table(root, "equilibrium", file)) {
+    const Section s(*eq, "equilibrium", file,
+                    {"unbalanced_force_ratio", "servo_error", "inertial_number", "check_interval", "max_steps"});
+    s.number_into(t.unbalanced_force_ratio, "unbalanced_force_ratio", "a ratio > 0", positive);
+    s.number_into(t.servo_error, "servo_error", "a relative error > 0", positive);
+    s.number_into(t.inertial_number, "inertial_number", "an inertial number > 0", positive);
+    if (auto v = s.integer("check_interval", "an interval >= 1 [steps]", [](std::int64_t k) { return k >= 1; })) {
+      t.check_interval = static_cast<std::uint64_t>(*v);
+    }
+    if (auto v = s.integer("max_steps", "a number of steps >= 1", [](std::int64_t k) { return k >= 1; })) {
+      t.max_steps = static_cast<std::uint64_t>(*v);
+    }
+  }
+  c.triaxial = t;
+}
+
 void read_output(const toml::table& t, const std::string& file, RunConfig& c) {
   const Section s(t, "output", file,
                   {"directory", "state_interval", "snapshot_interval", "checkpoint_interval",
@@ -484,12 +661,19 @@ RunConfig read_run_config(const std::filesystem::path& file) {
     throw InputError(fmt::format("{}:{}:{}: not valid TOML: {}", name, e.source().begin.line,
                                  e.source().begin.column, e.description()));
   }
-  const std::vector<std::string> tables{"simulation", "particles", "contact", "walls", "output"};
+  const bool cell = root.get("cell") != nullptr;
+  const std::vector<std::string> tables =
+      cell ? std::vector<std::string>{"simulation", "cell", "sample", "protocol", "equilibrium",
+                                      "contact", "output"}
+           : std::vector<std::string>{"simulation", "particles", "contact", "walls", "output"};
   for (const auto& [key, node] : root) {
     const std::string k(key.str());
     if (std::find(tables.begin(), tables.end(), k) == tables.end()) {
       throw InputError(fmt::format("{}:{}", name, node.source().begin.line), k, shown(node),
-                       "the tables [simulation], [particles], [contact], [[walls]], [output]");
+                       cell ? "with [cell] (a triaxial experiment): the tables [simulation], "
+                              "[cell], [sample], [protocol], [equilibrium], [contact], [output]"
+                            : "the tables [simulation], [particles], [contact], [[walls]], "
+                              "[output] (or [cell] ... for a triaxial experiment)");
     }
   }
   const toml::table* sim = sub_table(root, "simulation", name);
@@ -498,6 +682,29 @@ RunConfig read_run_config(const std::filesystem::path& file) {
                      "a table [simulation] with duration [s] or steps");
   }
   read_simulation(*sim, name, c);
+  if (cell) {
+    if (const toml::table* contact = sub_table(root, "contact", name)) {
+      read_contact(*contact, name, c);
+    }
+    contact::validate_contact_law(c.simulation.contact, name);
+    read_triaxial(root, name, c);
+    const std::filesystem::path base = file.parent_path();
+    for (auto& shape : c.triaxial->shapes) {
+      if (shape.is_relative()) {
+        shape = base / shape;
+      }
+    }
+    if (const toml::table* output = sub_table(root, "output", name)) {
+      read_output(*output, name, c);
+    }
+    if (c.output.directory.empty()) {
+      c.output.directory = base / "runs" / file.stem();
+    } else if (c.output.directory.is_relative()) {
+      c.output.directory = base / c.output.directory;
+    }
+    c.physics_hash = physics_hash(c);
+    return c;
+  }
   if (!c.duration && !c.steps) {
     throw InputError(name, "simulation.duration", "(missing)",
                      "a simulated time > 0 [s] (or simulation.steps)");

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <ostream>
 #include <stdexcept>
+#include <utility>
 
 #include "crushdem/io/atomic_file.hpp"
 
@@ -59,14 +60,43 @@ std::string xml_escaped(const std::string& s) {
 
 namespace {
 
-// One VTK XML file in the appended raw encoding: the point data, the points,
-// and one topology section (`topology` = "Verts" for PolyData, "Cells" for an
-// UnstructuredGrid) holding the given blocks.
+// The blocks of the point or cell arrays (`what` = "points" or "cells", of
+// which there are `count`), in the order given.
+std::vector<Block> data_blocks(const char* writer, const std::vector<VtuArray>& arrays,
+                               std::size_t count, const char* what) {
+  std::vector<Block> blocks;
+  for (const auto& a : arrays) {
+    const bool is_float = !a.float64.empty() || a.int64.empty();
+    const std::size_t values = is_float ? a.float64.size() : a.int64.size();
+    if (a.components < 1 || values != count * static_cast<std::size_t>(a.components)) {
+      throw std::invalid_argument(
+          fmt::format("{}: array '{}' has {} values for {} {} of {} components", writer, a.name,
+                      values, count, what, a.components));
+    }
+    blocks.push_back(
+        {fmt::format("<DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" "
+                     "format=\"appended\" offset=\"",
+                     is_float ? "Float64" : "Int64", xml_escaped(a.name), a.components),
+         is_float ? raw(a.float64) : raw(a.int64)});
+  }
+  return blocks;
+}
+
+// What goes into one VTK XML file besides the points.
+struct Topology {
+  const char* section = "";   // "Verts" (PolyData) or "Cells" (UnstructuredGrid)
+  std::vector<Block> blocks;  // its arrays (connectivity, offsets[, types])
+  std::size_t cells = 0;      // number of cells, for the cell data
+  const std::vector<VtuArray>* cell_data = nullptr;  // none: no <CellData> section
+};
+
+// One VTK XML file in the appended raw encoding: the point data, the cell
+// data (only where there is some, so files without it keep their bytes), the
+// points, and the topology section. The appended blocks follow the tags' order.
 void write_appended(const std::filesystem::path& path, const char* writer, const char* file_type,
                     const std::string& piece_attributes, const std::vector<double>& x,
                     const std::vector<double>& y, const std::vector<double>& z,
-                    const std::vector<VtuArray>& point_data, const char* topology,
-                    const std::vector<Block>& topology_blocks) {
+                    const std::vector<VtuArray>& point_data, const Topology& topology) {
   const std::size_t n = x.size();
   if (y.size() != n || z.size() != n) {
     throw std::invalid_argument(std::string(writer) + ": coordinate arrays differ in length");
@@ -77,20 +107,11 @@ void write_appended(const std::filesystem::path& path, const char* writer, const
     points[3 * i + 1] = y[i];
     points[3 * i + 2] = z[i];
   }
-  std::vector<Block> data;
-  for (const auto& a : point_data) {
-    const bool is_float = !a.float64.empty() || a.int64.empty();
-    const std::size_t count = is_float ? a.float64.size() : a.int64.size();
-    if (a.components < 1 || count != n * static_cast<std::size_t>(a.components)) {
-      throw std::invalid_argument(
-          fmt::format("{}: array '{}' has {} values for {} points of {} components", writer,
-                      a.name, count, n, a.components));
-    }
-    data.push_back({fmt::format("<DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" "
-                                "format=\"appended\" offset=\"",
-                                is_float ? "Float64" : "Int64", xml_escaped(a.name), a.components),
-                    is_float ? raw(a.float64) : raw(a.int64)});
-  }
+  const std::vector<Block> data = data_blocks(writer, point_data, n, "points");
+  const bool has_cell_data = topology.cell_data != nullptr && !topology.cell_data->empty();
+  const std::vector<Block> cell_data =
+      has_cell_data ? data_blocks(writer, *topology.cell_data, topology.cells, "cells")
+                    : std::vector<Block>{};
   const Block point_block{
       "<DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" "
       "format=\"appended\" offset=\"",
@@ -102,6 +123,9 @@ void write_appended(const std::filesystem::path& path, const char* writer, const
       out << "        " << b.xml_open << offset << "\"/>\n";
       offset += b.bytes.size();
     };
+    auto bytes = [&](const Block& b) {
+      out.write(b.bytes.data(), static_cast<std::streamsize>(b.bytes.size()));
+    };
     out << "<?xml version=\"1.0\"?>\n"
         << "<VTKFile type=\"" << file_type << "\" version=\"1.0\" byte_order=\"LittleEndian\" "
         << "header_type=\"UInt64\">\n"
@@ -111,20 +135,31 @@ void write_appended(const std::filesystem::path& path, const char* writer, const
     for (const auto& b : data) {
       tag(b);
     }
-    out << "      </PointData>\n      <Points>\n";
+    out << "      </PointData>\n";
+    if (has_cell_data) {
+      out << "      <CellData>\n";
+      for (const auto& b : cell_data) {
+        tag(b);
+      }
+      out << "      </CellData>\n";
+    }
+    out << "      <Points>\n";
     tag(point_block);
-    out << "      </Points>\n      <" << topology << ">\n";
-    for (const auto& b : topology_blocks) {
+    out << "      </Points>\n      <" << topology.section << ">\n";
+    for (const auto& b : topology.blocks) {
       tag(b);
     }
-    out << "      </" << topology << ">\n    </Piece>\n  </" << file_type << ">\n"
+    out << "      </" << topology.section << ">\n    </Piece>\n  </" << file_type << ">\n"
         << "  <AppendedData encoding=\"raw\">\n   _";
     for (const auto& b : data) {
-      out.write(b.bytes.data(), static_cast<std::streamsize>(b.bytes.size()));
+      bytes(b);
     }
-    out.write(point_block.bytes.data(), static_cast<std::streamsize>(point_block.bytes.size()));
-    for (const auto& b : topology_blocks) {
-      out.write(b.bytes.data(), static_cast<std::streamsize>(b.bytes.size()));
+    for (const auto& b : cell_data) {
+      bytes(b);
+    }
+    bytes(point_block);
+    for (const auto& b : topology.blocks) {
+      bytes(b);
     }
     out << "\n  </AppendedData>\n</VTKFile>\n";
   });
@@ -155,7 +190,37 @@ void write_vertex_vtu(const std::filesystem::path& path, const std::vector<doubl
                    raw(std::vector<std::uint8_t>(n, 1))});  // VTK_VERTEX
   write_appended(path, "write_vertex_vtu", "UnstructuredGrid",
                  fmt::format("NumberOfPoints=\"{}\" NumberOfCells=\"{}\"", n, n), x, y, z,
-                 point_data, "Cells", cells);
+                 point_data, {"Cells", std::move(cells), n, nullptr});
+}
+
+void write_triangle_vtu(const std::filesystem::path& path, const std::vector<double>& x,
+                        const std::vector<double>& y, const std::vector<double>& z,
+                        const std::vector<VtuTriangle>& triangles,
+                        const std::vector<VtuArray>& point_data,
+                        const std::vector<VtuArray>& cell_data) {
+  const std::size_t n = x.size();
+  const std::size_t cells = triangles.size();
+  std::vector<std::int64_t> connectivity(3 * cells);
+  std::vector<std::int64_t> offsets(cells);
+  for (std::size_t t = 0; t < cells; ++t) {
+    for (std::size_t k = 0; k < 3; ++k) {
+      if (triangles[t][k] >= n) {
+        throw std::invalid_argument(fmt::format(
+            "write_triangle_vtu: triangle {} names point {} of {}", t, triangles[t][k], n));
+      }
+      connectivity[3 * t + k] = static_cast<std::int64_t>(triangles[t][k]);
+    }
+    offsets[t] = static_cast<std::int64_t>(3 * (t + 1));
+  }
+  std::vector<Block> blocks = {
+      {"<DataArray type=\"Int64\" Name=\"connectivity\" format=\"appended\" offset=\"",
+       raw(connectivity)},
+      {"<DataArray type=\"Int64\" Name=\"offsets\" format=\"appended\" offset=\"", raw(offsets)},
+      {"<DataArray type=\"UInt8\" Name=\"types\" format=\"appended\" offset=\"",
+       raw(std::vector<std::uint8_t>(cells, 5))}};  // VTK_TRIANGLE
+  write_appended(path, "write_triangle_vtu", "UnstructuredGrid",
+                 fmt::format("NumberOfPoints=\"{}\" NumberOfCells=\"{}\"", n, cells), x, y, z,
+                 point_data, {"Cells", std::move(blocks), cells, &cell_data});
 }
 
 void write_point_cloud_vtp(const std::filesystem::path& path, const std::vector<double>& x,
@@ -166,7 +231,7 @@ void write_point_cloud_vtp(const std::filesystem::path& path, const std::vector<
                  fmt::format("NumberOfPoints=\"{}\" NumberOfVerts=\"{}\" NumberOfLines=\"0\" "
                              "NumberOfStrips=\"0\" NumberOfPolys=\"0\"",
                              n, n),
-                 x, y, z, point_data, "Verts", vertex_blocks(n));
+                 x, y, z, point_data, {"Verts", vertex_blocks(n), n, nullptr});
 }
 
 void write_pvd(const std::filesystem::path& path, const std::vector<PvdEntry>& entries) {

@@ -237,6 +237,7 @@ class Membrane {
  private:
   void build_mesh();
   void rebuild_lookup();
+  void update_facet_bounds();
   [[nodiscard]] bool lookup_is_stale() const;
   [[nodiscard]] std::size_t bin_of(double theta, double z) const;
   [[nodiscard]] double ray_hit(std::size_t t, double theta, double z) const;
@@ -269,6 +270,8 @@ class Membrane {
   double lookup_skin_ = 0;              // [m] node displacement that forces a rebuild
   std::vector<Vec3> lookup_reference_;  // [m] node positions at the rebuild
   std::size_t lookup_rebuilds_ = 0;     // [-] count, for tests and profiles
+  std::vector<Vec3> facet_centre_;      // [m] centroid of each facet (after every node change)
+  std::vector<double> facet_radius_;    // [m] its largest corner distance
 };
 
 }  // namespace crushdem::boundary

@@ -74,7 +74,9 @@ struct SimulationSettings {
 
 // What the cell's servos measured at the last force evaluation.
 struct CellState {
-  double axial_stress = 0;         // [Pa] mean of the platens' normal forces / area
+  double axial_stress = 0;         // [Pa] the sample's: platens' mean normal force + the
+                                   //      membrane's axial share (its tilted end facets), / area
+  double platen_stress = 0;        // [Pa] the platens' share alone
   double radial_stress = 0;        // [Pa] particle normal forces on the membrane / its area
   double area = 0;                 // [m^2] mean cross-section V_T / H
   double height = 0;               // [m] between the platens
@@ -126,6 +128,10 @@ public:
   [[nodiscard]] boundary::Membrane* membrane() { return membrane_.get(); }
   [[nodiscard]] const CellState& cell_state() const { return cell_state_; }
   [[nodiscard]] const std::vector<boundary::FacetLoad>& membrane_loads() const { return membrane_loads_; }
+  // Replaces the contact law's settings mid-run (e.g. friction lowered during
+  // sample preparation). Validated like the constructor's; the timestep is
+  // kept (InputError if it now exceeds the critical one without density scaling).
+  void set_contact_law(const contact::ContactLawSettings& law, const std::string& source);
   // New targets of the cell's servos (a new stress stage) [Pa], > 0.
   void set_cell_targets(double axial_stress, double confining_pressure);
   [[nodiscard]] const StageTimes& stage_times() const { return times_; }

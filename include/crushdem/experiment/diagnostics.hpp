@@ -14,6 +14,7 @@
 //                           positions, velocities and angular velocities, in
 //                           slot order: equal iff the trajectories are identical
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
@@ -68,6 +69,13 @@ class Diagnostics {
 
 [[nodiscard]] std::vector<std::int64_t> coordination(const engine::Simulation& sim);
 [[nodiscard]] std::uint64_t state_hash(const state::ParticleStore& particles);
+
+// A snapshot of the particles for ParaView (VTU of points: radius, velocity,
+// angular_velocity, id, coordination; with clumps also body, d_e, orientation).
+// coordination_override: per-slot values to write instead (the initial state's,
+// counted from overlaps before the first step).
+void write_particle_vtu(const std::filesystem::path& path, const engine::Simulation& sim,
+                        const std::vector<std::int64_t>* coordination_override = nullptr);
 
 // Throws RuntimeFault naming the particle, the step and the time if some
 // position, velocity or force is not finite or a centre has left `box`.

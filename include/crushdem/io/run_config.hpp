@@ -45,6 +45,37 @@ struct OutputSettings {
   int keep_checkpoints = 3;       // newest checkpoints kept; 0 = all
 };
 
+// A triaxial-cell experiment (docs/triaxial.md): [cell], [sample], [protocol],
+// [equilibrium] instead of [particles] and [[walls]].
+struct TriaxialSettings {
+  // [cell] the cylinder the sample is generated in, and the membrane
+  double radius = 0;               // [m] > 0
+  double height = 0;               // [m] > 0
+  int n_around = 32;               // [-] membrane nodes per ring, >= 8
+  int n_rings = 17;                // [-] rings, >= 2
+  double membrane_max_speed = 0.05;  // [m/s] > 0
+  double platen_max_speed = 0.05;    // [m/s] > 0
+  double membrane_relaxation = 0.5;  // [-] (0, 1]
+  double platen_relaxation = 0.3;    // [-] (0, 1]
+  // [sample] random positions and orientations without overlap (docs/samples.md)
+  std::vector<std::filesystem::path> shapes;  // shape files; empty: spheres
+  std::vector<double> fractions;              // number fraction per shape (empty: first)
+  std::size_t count = 0;                      // bodies, > 0
+  double d_min = 0;                           // [m] equivalent diameters, uniform in [d_min, d_max]
+  double d_max = 0;                           // [m]
+  double preparation_friction = 0;            // [-] friction while compacting to stresses[0]
+  // [protocol] isotropic compression: target stresses of the stages [Pa],
+  // ascending from stresses[0] (the stress the sample is prepared to), then an
+  // optional unloading back down (stresses then descend).
+  std::vector<double> stresses;
+  // [equilibrium] a stage ends when, at a check, all hold:
+  double unbalanced_force_ratio = 5e-3;  // [-] mean net force / mean contact force
+  double servo_error = 0.01;             // [-] |sigma / target - 1| for axial and radial
+  double inertial_number = 1e-4;         // [-] from the volumetric strain rate since the last check
+  std::uint64_t check_interval = 1000;   // [steps] between checks, >= 1
+  std::uint64_t max_steps = 2000000;     // [steps] per stage; reached: the state is recorded, flagged
+};
+
 struct RunConfig {
   std::filesystem::path source;  // the config file as given
   std::string text;              // its content (copied into the run directory)
@@ -54,6 +85,7 @@ struct RunConfig {
   std::uint64_t seed = 0;              // recorded in the outputs (see docs/config.md)
   double escape_factor = 100;          // [-] size of the bounding box, in initial extents
   ParticleFileSettings particles;
+  std::optional<TriaxialSettings> triaxial;  // set: a triaxial-cell experiment
   OutputSettings output;
   // FNV-1a hash of the physics (everything but run length, threads, outputs
   // and the particle file name): a checkpoint only continues a run whose

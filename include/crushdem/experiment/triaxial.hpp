@@ -1,0 +1,40 @@
+#pragma once
+// The triaxial-cell experiment of `crushdem run` when the config has a [cell]
+// table (docs/triaxial.md): sample preparation and isotropic compression
+// through stress stages, each held to equilibrium, one state per stage.
+//
+//   <run dir>/config.toml                 copy of the config used
+//            states.csv                   one row per equilibrated stage (stable columns:
+//                                         docs/triaxial.md); stage 0 = the prepared sample
+//            snapshots/stage-NNN.vtu      the particles at each stage (ParaView)
+//            snapshots/membrane-stage-NNN.vtu  the membrane at each stage (triangles)
+//            snapshots.pvd, membrane.pvd  time series of both
+//            summary.json                 initial voids ratio, stages, timing, profile
+//
+// Sample preparation: particles placed at random (positions and orientations,
+// no overlap) in the cell's cylinder, then the cell closes on them with the
+// friction lowered to [sample] preparation_friction until the first stress
+// stage is in equilibrium; friction is then restored and the sample
+// re-equilibrated: that is stage 0 and its voids ratio the initial one.
+#include <cstdint>
+#include <filesystem>
+#include <iosfwd>
+
+#include "crushdem/experiment/run_driver.hpp"
+#include "crushdem/io/run_config.hpp"
+
+namespace crushdem::experiment {
+
+struct TriaxialResult {
+  std::filesystem::path directory;
+  std::size_t stages = 0;        // states recorded (stage 0 included)
+  double initial_voids_ratio = 0;
+  double final_voids_ratio = 0;
+  std::uint64_t steps = 0;
+  std::uint64_t state_hash = 0;  // of the final particles
+};
+
+// `config` must hold triaxial settings (read_run_config of a [cell] config).
+TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& config);
+
+}  // namespace crushdem::experiment

@@ -1,0 +1,193 @@
+// The triaxial experiment of `crushdem run` ([cell] configs): the stable
+// columns of states.csv, isotropic stages in equilibrium, no leak in a fast
+// compression, elastic unloading of a frictionless sample, bad configs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "crushdem/core/error.hpp"
+#include "crushdem/experiment/run_driver.hpp"
+#include "run_fixture.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path fresh(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("crushdem_triaxial_" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+// 110 spheres of 2 mm in a cell of radius 5 mm and height 20 mm (solid
+// fraction 0.29 as placed), Hertz-Mindlin quartz, compressed from 0.1 MPa.
+std::string config(const std::string& protocol, double friction = 0.5, double speed = 0.2,
+                   const std::string& extra_cell = "") {
+  return "[simulation]\nsafety_factor = 0.2\ngravity = [0, 0, 0]\nlocal_damping = 0.7\n"
+         "threads = 1\nseed = 3\n"
+         "[contact]\nlaw = \"hertz_mindlin\"\nshear_modulus = 28e9\npoisson_ratio = 0.25\n"
+         "restitution = 0.5\nfriction = " +
+         std::to_string(friction) +
+         "\n[cell]\nradius = 0.005\nheight = 0.02\nn_around = 20\nn_rings = 11\n"
+         "membrane_max_speed = " +
+         std::to_string(speed) + "\nplaten_max_speed = " + std::to_string(speed) + "\n" +
+         extra_cell +
+         "[sample]\ncount = 110\nd = 0.002\npreparation_friction = 0.1\n"
+         "[protocol]\n" +
+         protocol +
+         "[equilibrium]\nunbalanced_force_ratio = 5e-3\nservo_error = 0.01\n"
+         "inertial_number = 1e-4\ncheck_interval = 500\nmax_steps = 400000\n"
+         "[output]\nprogress_interval = 0\n";
+}
+
+crushdem::experiment::RunResult run(const fs::path& dir, const std::string& text) {
+  crushdem::test::write_text(dir / "config.toml", text);
+  crushdem::experiment::RunOptions o;
+  o.config = dir / "config.toml";
+  o.output = dir / "out";
+  return crushdem::experiment::run(o);
+}
+
+struct States {
+  std::vector<std::string> header;
+  std::vector<std::vector<double>> rows;
+  [[nodiscard]] double at(std::size_t row, const std::string& column) const {
+    for (std::size_t c = 0; c < header.size(); ++c) {
+      if (header[c] == column) {
+        return rows.at(row).at(c);
+      }
+    }
+    ADD_FAILURE() << "no column " << column;
+    return NAN;
+  }
+};
+
+States read_states(const fs::path& path) {
+  States s;
+  std::istringstream in(crushdem::test::read_text(path));
+  std::string line;
+  std::getline(in, line);
+  std::istringstream h(line);
+  for (std::string f; std::getline(h, f, ',');) {
+    s.header.push_back(f);
+  }
+  while (std::getline(in, line)) {
+    std::istringstream r(line);
+    std::vector<double> row;
+    for (std::string f; std::getline(r, f, ',');) {
+      row.push_back(std::stod(f));
+    }
+    s.rows.push_back(row);
+  }
+  return s;
+}
+
+TEST(Triaxial, IsotropicStagesInEquilibriumWithTheStableColumns) {
+  const fs::path dir = fresh("stages");
+  run(dir, config("start_stress = 1e5\nend_stress = 1e6\nstages = 2\n"));
+  const States s = read_states(dir / "out/states.csv");
+  const std::vector<std::string> stable{"stage", "sigma_axial", "sigma_radial", "p", "q", "v_total",
+                                        "v_solid", "e", "n", "particles", "coordination",
+                                        "unbalanced_force_ratio", "inertial_number", "steps", "wall_s"};
+  ASSERT_GE(s.header.size(), stable.size());
+  for (std::size_t c = 0; c < stable.size(); ++c) {
+    EXPECT_EQ(s.header[c], stable[c]);
+  }
+  ASSERT_EQ(s.rows.size(), 3U);  // stage 0 (prepared) + 2 stages
+  const double targets[] = {1e5, std::sqrt(1e5 * 1e6), 1e6};
+  for (std::size_t k = 0; k < 3; ++k) {
+    EXPECT_NEAR(s.at(k, "sigma_axial") / targets[k], 1, 0.01) << k;
+    EXPECT_NEAR(s.at(k, "sigma_radial") / targets[k], 1, 0.01) << k;  // the membrane's target
+    EXPECT_NEAR(s.at(k, "sigma_axial") / s.at(k, "sigma_radial"), 1, 0.02) << k;  // isotropic
+    EXPECT_NEAR(s.at(k, "p"), (s.at(k, "sigma_axial") + 2 * s.at(k, "sigma_radial")) / 3, 1e-6 * targets[k]);
+    EXPECT_LT(s.at(k, "unbalanced_force_ratio"), 5e-3);
+    EXPECT_EQ(s.at(k, "converged"), 1.0);
+    const double e = s.at(k, "e");
+    EXPECT_NEAR(e, (s.at(k, "v_total") - s.at(k, "v_solid")) / s.at(k, "v_solid"), 1e-9);
+    EXPECT_NEAR(s.at(k, "n"), e / (1 + e), 1e-9);
+    EXPECT_GT(e, 0.45);  // a random packing of equal spheres: e between about 0.55 and 0.9
+    EXPECT_LT(e, 1.0);
+    EXPECT_EQ(s.at(k, "particles"), 110.0);
+    EXPECT_GT(s.at(k, "coordination"), 3.5);
+  }
+  // Compression: the voids ratio falls and the coordination rises.
+  EXPECT_LT(s.at(2, "e"), s.at(0, "e"));
+  EXPECT_GE(s.at(2, "coordination"), s.at(0, "coordination"));
+  for (const char* f : {"snapshots/stage-000.vtu", "snapshots/membrane-stage-002.vtu", "snapshots.pvd",
+                        "membrane.pvd", "summary.json", "config.toml"}) {
+    EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
+  }
+}
+
+TEST(Triaxial, FastCompressionLeaksNothing) {
+  // Membrane and platens 10x faster than the example's: the preparation closes
+  // the cell on the loose sample by more than 40% in volume, then a jump to
+  // 20 MPa. The engine checks for leaks every 100 steps and would stop with a
+  // RuntimeFault naming the particle.
+  const fs::path dir = fresh("fast");
+  std::string text = config("stresses = [1e5, 2e7]\n", 0.5, 0.5);
+  text.replace(text.find("max_steps = 400000"), 18, "max_steps = 60000");
+  EXPECT_NO_THROW(run(dir, text));
+  const States s = read_states(dir / "out/states.csv");
+  ASSERT_EQ(s.rows.size(), 2U);
+  const double cylinder = 3.14159265358979 * 0.005 * 0.005 * 0.02;
+  EXPECT_LT(s.at(0, "v_total"), 0.6 * cylinder) << "compressed by more than 40% in volume";
+  EXPECT_NEAR(s.at(1, "p") / 2e7, 1, 0.05);
+}
+
+TEST(Triaxial, FrictionlessSampleUnloadsElastically) {
+  // Frictionless spheres still rearrange on the first loading (the prepared
+  // packing is not at its densest); once loaded, a cycle 0.1 -> 10 -> 0.1 MPa
+  // is elastic (Hertz contacts, no friction): the second cycle ends where the
+  // first did and reaches the same e at 10 MPa.
+  const fs::path dir = fresh("elastic");
+  std::string text = config("stresses = [1e5, 1e7, 1e5, 1e7, 1e5]\n", 0.0);
+  text.replace(text.find("preparation_friction = 0.1"), 26, "preparation_friction = 0.0");
+  // A frictionless sample creeps for long at 0.1 MPa: cap the stages (the
+  // assertions below do not need stage 0 in equilibrium).
+  text.replace(text.find("max_steps = 400000"), 18, "max_steps = 100000");
+  run(dir, text);
+  const States s = read_states(dir / "out/states.csv");
+  ASSERT_EQ(s.rows.size(), 5U);
+  EXPECT_NEAR(s.at(4, "p") / 1e5, 1, 0.01);
+  const double swing = s.at(2, "e") - s.at(3, "e");  // elastic change of e over the cycle
+  EXPECT_GT(swing, 0.005) << "10 MPa must compress the contacts";
+  EXPECT_NEAR(s.at(4, "e"), s.at(2, "e"), 0.1 * swing) << "the second unloading returns";
+  EXPECT_NEAR(s.at(3, "e"), s.at(1, "e"), 0.1 * swing) << "the second loading repeats the first";
+}
+
+void expect_bad(const std::string& name, const std::string& text, const std::vector<std::string>& fragments) {
+  const fs::path dir = fresh(name);
+  try {
+    run(dir, text);
+    FAIL() << "no error for " << name;
+  } catch (const crushdem::InputError& e) {
+    for (const auto& f : fragments) {
+      EXPECT_NE(std::string(e.what()).find(f), std::string::npos) << e.what() << "\nmissing " << f;
+    }
+  }
+  EXPECT_FALSE(fs::exists(dir / "out" / "states.csv"));
+}
+
+TEST(Triaxial, BadConfigsAreRefusedBeforeAnyWork) {
+  expect_bad("negative", config("start_stress = -1e5\nend_stress = 1e6\nstages = 2\n"),
+             {"protocol.start_stress", "-100000"});
+  expect_bad("facets",
+             [] {
+               std::string t = config("start_stress = 1e5\nend_stress = 1e6\nstages = 2\n");
+               t.replace(t.find("n_around = 20"), 13, "n_around = 4");
+               return t;
+             }(),
+             {"cell.n_around", "4", ">= 8"});
+  expect_bad("order", config("start_stress = 1e6\nend_stress = 1e5\nstages = 2\n"),
+             {"protocol.end_stress", "above start_stress"});
+  expect_bad("unknown", config("start_stress = 1e5\nend_stress = 1e6\nstages = 2\nspeed = 3\n"),
+             {"protocol.speed", "start_stress"});
+}
+
+}  // namespace
