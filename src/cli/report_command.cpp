@@ -40,6 +40,7 @@ struct RunKind {
   std::vector<const char*> required;  // files the report reads
   std::vector<const char*> markers;   // files that identify it without summary.json
   const char* description;
+  const char* script = "report.py";   // in tools/; report.py takes --kind NAME
 };
 
 const std::vector<RunKind>& run_kinds() {
@@ -49,6 +50,12 @@ const std::vector<RunKind>& run_kinds() {
        {"summary.json", "iterations.csv", "psd.csv", "spheres.csv"},
        {"iterations.csv", "psd.csv", "spheres.csv", "contacts.csv", "packing.vtp"},
        "an Apollonian packing run (crushdem apollonian)"},
+      {"triaxial",
+       "triaxial",
+       {"summary.json", "states.csv", "snapshots.pvd", "membrane.pvd"},
+       {"membrane.pvd"},
+       "a triaxial-cell run (crushdem run with a [cell] config)",
+       "triaxial_report.py"},
   };
   return kinds;
 }
@@ -112,12 +119,12 @@ const RunKind& recognise_run(const fs::path& dir) {
   return *found;
 }
 
-// tools/report.py: $CRUSHDEM_TOOLS_DIR if set, else the source tree's tools/.
-fs::path locate_report_script() {
+// tools/<name>: $CRUSHDEM_TOOLS_DIR if set, else the source tree's tools/.
+fs::path locate_report_script(const char* name) {
   const char* env = std::getenv("CRUSHDEM_TOOLS_DIR");
   const bool from_env = env != nullptr && *env != '\0';
   const fs::path dir = from_env ? fs::path(env) : fs::path(CRUSHDEM_SOURCE_DIR) / "tools";
-  const fs::path script = dir / "report.py";
+  const fs::path script = dir / name;
   std::error_code ec;
   if (!fs::is_regular_file(script, ec)) {
     throw InputError(script.string() + ": report script not found" +
@@ -185,10 +192,13 @@ struct ReportOptions {
 
 void run_report(const ReportOptions& options) {
   const RunKind& kind = recognise_run(options.run_dir);
-  const fs::path script = locate_report_script();
+  const fs::path script = locate_report_script(kind.script);
   check_python(options.python);
-  const int status = run_process(
-      {options.python, script.string(), options.run_dir, "--kind", kind.name}, /*quiet=*/false);
+  std::vector<std::string> args{options.python, script.string(), options.run_dir};
+  if (std::string(kind.script) == "report.py") {
+    args.insert(args.end(), {"--kind", kind.name});
+  }
+  const int status = run_process(args, /*quiet=*/false);
   if (status != 0) {
     throw RuntimeFault(script.string() + " failed on '" + options.run_dir + "' (exit status " +
                        std::to_string(status) + "); see its messages above");
@@ -205,10 +215,13 @@ void register_report(CLI::App& app) {
       "report",
       "Write report.md and PNG figures (matplotlib) into a run directory.\n"
       "The kind of run is recognised from its files; supported: an Apollonian packing\n"
-      "written by `crushdem apollonian` (summary.json, iterations.csv, psd.csv, spheres.csv).\n"
-      "The figures reproduce the paper's Fig. 9(a) PSD with the fractal fit, Fig. 9(b)\n"
-      "porosity against V_sm, and a Fig. 8 style section through the packing.\n"
-      "Runs tools/report.py (override the folder with $CRUSHDEM_TOOLS_DIR) with Debian's\n"
+      "written by `crushdem apollonian` (summary.json, iterations.csv, psd.csv, spheres.csv):\n"
+      "the paper's Fig. 9(a) PSD with the fractal fit, Fig. 9(b) porosity against V_sm, a\n"
+      "Fig. 8 style section; and a triaxial-cell run (`crushdem run` with a [cell] config:\n"
+      "states.csv, membrane.pvd): e against log p, the stresses per stage and a picture of\n"
+      "the sample before and after compression (Fig. 3), by tools/triaxial_report.py.\n"
+      "Runs tools/report.py or tools/triaxial_report.py (override the folder with\n"
+      "$CRUSHDEM_TOOLS_DIR) with Debian's\n"
       "python3-matplotlib. Example: crushdem report runs/apollonian-9");
   sub->add_option("RUN_DIR", options->run_dir, "run directory to report on")->required();
   sub->add_option("--python", options->python,
