@@ -425,6 +425,17 @@ void Membrane::rebuild_lookup() {
             [&](std::size_t bin) { bin_triangles_[fill[bin]++] = static_cast<std::uint32_t>(t); });
   }
   inner_radius_bound_ = *std::min_element(bin_min_radius_.begin(), bin_min_radius_.end());
+  // Per row of bins (a band of z): the end rows are pulled in under the corner
+  // particles, so the global bound alone lets most spheres through.
+  row_min_radius_.assign(static_cast<std::size_t>(z_bins_), std::numeric_limits<double>::infinity());
+  for (int j = 0; j < z_bins_; ++j) {
+    for (int i = 0; i < theta_bins_; ++i) {
+      const auto bin = static_cast<std::size_t>(j) * static_cast<std::size_t>(theta_bins_) +
+                       static_cast<std::size_t>(i);
+      row_min_radius_[static_cast<std::size_t>(j)] =
+          std::min(row_min_radius_[static_cast<std::size_t>(j)], bin_min_radius_[bin]);
+    }
+  }
   ++lookup_rebuilds_;
 }
 
@@ -557,6 +568,13 @@ void Membrane::find_contacts(const Vec3& centre, double radius, MembraneContactQ
                             0, z_bins_ - 1);
   const int j1 = std::clamp(static_cast<int>(std::floor((centre.z + radius - lookup_z_lo_) / dz)),
                             0, z_bins_ - 1);
+  double row_bound = std::numeric_limits<double>::infinity();
+  for (int j = j0; j <= j1; ++j) {
+    row_bound = std::min(row_bound, row_min_radius_[static_cast<std::size_t>(j)]);
+  }
+  if (rho + radius < row_bound) {
+    return;  // nearer the axis than any facet of these rows
+  }
   // A facet is listed in several bins: the stamps keep the first visit only.
   if (query.visited.size() != triangles_.size() ||
       query.stamp == std::numeric_limits<std::uint32_t>::max()) {

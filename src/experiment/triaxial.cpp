@@ -2,12 +2,21 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <bit>
+#include <charconv>
 #include <chrono>
 #include <cmath>
+#include <fstream>
+#include <functional>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <optional>
 #include <ostream>
+#include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "crushdem/core/error.hpp"
@@ -15,6 +24,7 @@
 #include "crushdem/experiment/diagnostics.hpp"
 #include "crushdem/geometry/shape_template.hpp"
 #include "crushdem/io/atomic_file.hpp"
+#include "crushdem/io/checkpoint.hpp"
 #include "crushdem/io/vtu.hpp"
 #include "crushdem/packing/random_sample.hpp"
 
@@ -37,20 +47,36 @@ struct Sample {
   state::ClumpStore clumps;
 };
 
-Sample make_sample(const io::RunConfig& config) {
-  const auto& t = *config.triaxial;
-  const std::string source = config.source.string();
+// The shape templates of [sample] (a single sphere when none is named).
+std::vector<geometry::ShapeTemplate> load_templates(const io::RunConfig& config) {
   std::vector<geometry::ShapeTemplate> templates;
-  for (const auto& path : t.shapes) {
+  for (const auto& path : config.triaxial->shapes) {
     std::error_code ec;
     if (!fs::is_regular_file(path, ec)) {
-      throw InputError(source, "sample.shapes", path.string(), "existing shape files (docs/shapes.md)");
+      throw InputError(config.source.string(), "sample.shapes", path.string(),
+                       "existing shape files (docs/shapes.md)");
     }
     templates.push_back(geometry::load_shape_template(path));
   }
   if (templates.empty()) {
     templates.emplace_back("sphere", std::vector<geometry::SubSphere>{{{0, 0, 0}, 0.5}});
   }
+  return templates;
+}
+
+// Every shape a single sphere: the sample is free spheres (no ClumpStore shapes).
+bool all_spheres(const std::vector<geometry::ShapeTemplate>& templates) {
+  bool spheres = true;
+  for (const auto& shape : templates) {
+    spheres = spheres && shape.spheres().size() == 1;
+  }
+  return spheres;
+}
+
+Sample make_sample(const io::RunConfig& config,
+                   const std::vector<geometry::ShapeTemplate>& templates) {
+  const auto& t = *config.triaxial;
+  const std::string source = config.source.string();
   packing::RandomSampleSettings s;
   s.region = packing::CylinderRegion{0, 0, t.radius, 0, t.height};
   s.count = t.count;
@@ -61,13 +87,9 @@ Sample make_sample(const io::RunConfig& config) {
   s.max_attempts_per_body = 100000;
   s.wall_fit = packing::WallFit::sub_spheres;
   const auto bodies = packing::random_sample(templates, s, source);
-  bool spheres = true;
-  for (const auto& shape : templates) {
-    spheres = spheres && shape.spheres().size() == 1;
-  }
   Sample out;
   const double density = config.particles.density;
-  if (spheres) {
+  if (all_spheres(templates)) {
     for (const auto& b : bodies) {
       const auto world = packing::world_spheres(templates[b.shape], b);
       out.particles.add({.x = world[0].centre.x, .y = world[0].centre.y, .z = world[0].centre.z,
@@ -181,23 +203,42 @@ std::string states_row(const StageState& s) {
       s.kinetic_energy, s.membrane_contacts, s.converged ? 1 : 0);
 }
 
+// Where a stage (or the preparation) stands between two equilibrium checks:
+// all a run restarted there needs besides the Simulation.
+struct StageProgress {
+  std::uint64_t steps = 0;  // of the stage so far (whole check intervals)
+  double volume = 0;        // [m^3] V_T at the last check (0: none yet): the inertial number's
+                            //       reference; the previous stage's last one at a stage start
+};
+
 class StageRunner {
  public:
-  StageRunner(engine::Simulation& sim, const io::RunConfig& config, std::ostream* log)
-      : sim_(sim), config_(config), t_(*config.triaxial), log_(log),
-        diagnostics_(std::make_unique<Diagnostics>(sim)), d_mean_(mean_diameter(sim)),
-        v_solid_(solid_volume(sim)), bodies_(body_count(sim)) {}
+  // d_mean [m], v_solid [m^3]: the sample's (fixed for the run; a restart
+  // takes them from the checkpoint, not re-summed in a possibly other slot order).
+  StageRunner(engine::Simulation& sim, const io::RunConfig& config, std::ostream* log,
+              double d_mean, double v_solid)
+      : sim_(sim),
+        config_(config),
+        t_(*config.triaxial),
+        log_(log),
+        diagnostics_(std::make_unique<Diagnostics>(sim)),
+        d_mean_(d_mean),
+        v_solid_(v_solid),
+        bodies_(body_count(sim)) {}
 
   void reset_diagnostics() { diagnostics_ = std::make_unique<Diagnostics>(sim_); }
 
-  // Runs at `target` [Pa] until equilibrium (docs/triaxial.md) or max_steps.
-  StageState run(int stage, double target, const std::string& label) {
+  // Runs at `target` [Pa] until equilibrium (docs/triaxial.md) or max_steps,
+  // from `progress` (a fresh stage: steps 0), which it keeps up to date;
+  // `at_check` is called after every check that does not end the stage.
+  StageState run(int stage, double target, const std::string& label, StageProgress& progress,
+                 const std::function<void(const StageProgress&)>& at_check) {
     sim_.set_cell_targets(target, target);
     const auto start = Clock::now();
     auto last_progress = start;
     const double dt = sim_.timestep();
-    std::uint64_t steps = 0;
-    double volume = sim_.cell_state().volume;
+    std::uint64_t& steps = progress.steps;
+    double& volume = progress.volume;
     StageState s;
     s.stage = stage;
     s.target = target;
@@ -223,6 +264,9 @@ class StageRunner {
       s.converged = done;
       if (done || steps >= t_.max_steps) {
         break;
+      }
+      if (at_check) {
+        at_check(progress);
       }
       if (log_ != nullptr && seconds_since(last_progress) > config_.output.progress_interval &&
           config_.output.progress_interval > 0) {
@@ -295,53 +339,367 @@ void write_membrane_vtu(const fs::path& path, const boundary::Membrane& m) {
   io::write_triangle_vtu(path, x, y, z, triangles, {ring}, {});
 }
 
+// ---- Checkpoints (docs/checkpoints.md, "Triaxial runs").
+//
+// The run is a sequence of legs: leg 0 is the preparation (low friction) at
+// stresses[0], leg k + 1 is stage k. A checkpoint is written at the end of
+// every stage (checkpoints/stage-NNN.ckpt) and, with output.checkpoint_interval,
+// at the first equilibrium check after each multiple of that interval
+// (checkpoints/stage-NNN-step-SSSSSSSSSSSS.ckpt; counted in steps from step 0).
+// Its attachments hold the driver's state and no wall-clock time, so the
+// checkpoints of a restarted run are byte for byte the uninterrupted run's.
+
+// What a checkpoint carries for the driver besides the Simulation.
+struct DriverState {
+  std::size_t leg = 0;   // the leg to run next, or the one in progress
+  StageProgress within;  // of that leg (steps 0: not begun)
+  double d_mean = 0;     // [m] the sample's mean equivalent diameter
+  double v_solid = 0;    // [m^3] its solid volume
+  std::uint64_t preparation_steps = 0;
+  double preparation_e = 0;
+  std::vector<StageState> records;  // the recorded stages (wall_s not stored)
+  std::vector<io::PvdEntry> particle_series;
+  std::vector<io::PvdEntry> membrane_series;
+};
+
+std::string bit_pattern(double v) {
+  return fmt::format("{:016x}", std::bit_cast<std::uint64_t>(v));
+}
+
+// The doubles of a stage record, in their fixed order (the format).
+template <class State, class F>
+void for_each_record_number(State& s, F&& f) {
+  for (auto* v : {&s.target, &s.sigma_axial, &s.sigma_radial, &s.p, &s.q, &s.v_total, &s.v_solid,
+                  &s.e, &s.n, &s.coordination, &s.unbalanced_force_ratio, &s.inertial_number,
+                  &s.time, &s.kinetic_energy}) {
+    f(*v);
+  }
+}
+
+std::string series_text(const std::vector<io::PvdEntry>& series) {
+  std::string text;
+  for (const auto& e : series) {
+    text += fmt::format("{} {}\n", bit_pattern(e.time), e.file);
+  }
+  return text;
+}
+
+std::map<std::string, std::string> driver_attachments(const DriverState& d) {
+  const std::string progress = fmt::format(
+      "leg {}\nleg_steps {}\ncheck_volume {}\nd_mean {}\nv_solid {}\npreparation_steps {}\n"
+      "preparation_e {}\nfriction_restored {}\n",
+      d.leg, d.within.steps, bit_pattern(d.within.volume), bit_pattern(d.d_mean),
+      bit_pattern(d.v_solid), d.preparation_steps, bit_pattern(d.preparation_e),
+      d.leg >= 1 ? 1 : 0);
+  std::string stages;
+  for (const StageState& s : d.records) {
+    stages += fmt::format("{} {} {} {} {}", s.stage, s.particles, s.steps, s.membrane_contacts,
+                          s.converged ? 1 : 0);
+    for_each_record_number(s,
+                           [&](const double& v) { stages += fmt::format(" {}", bit_pattern(v)); });
+    stages += '\n';
+  }
+  return {{"triaxial", progress},
+          {"stages", stages},
+          {"snapshots", series_text(d.particle_series)},
+          {"membrane_snapshots", series_text(d.membrane_series)}};
+}
+
+[[noreturn]] void not_triaxial(const std::string& source, const std::string& what) {
+  throw InputError(fmt::format("{}: not a usable checkpoint of a triaxial run ({})", source, what));
+}
+
+std::uint64_t parse_integer(const std::string& text, int base, const std::string& source,
+                            const std::string& what) {
+  std::uint64_t v = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v, base);
+  if (ec != std::errc{} || end != text.data() + text.size()) {
+    not_triaxial(source, fmt::format("bad {} '{}'", what, text));
+  }
+  return v;
+}
+
+double parse_bit_pattern(const std::string& text, const std::string& source,
+                         const std::string& what) {
+  return std::bit_cast<double>(parse_integer(text, 16, source, what));
+}
+
+// `legs`: the config's (stages + 1), to check the checkpoint against.
+DriverState read_driver_state(const std::map<std::string, std::string>& a,
+                              const std::string& source, std::size_t legs) {
+  auto get = [&](const char* name) -> const std::string& {
+    const auto it = a.find(name);
+    if (it == a.end()) {
+      not_triaxial(source, fmt::format("no '{}' record", name));
+    }
+    return it->second;
+  };
+  std::map<std::string, std::string> kv;
+  {
+    std::istringstream in(get("triaxial"));
+    for (std::string key, value; in >> key >> value;) {
+      kv[key] = value;
+    }
+  }
+  auto field = [&](const char* key) -> const std::string& {
+    const auto it = kv.find(key);
+    if (it == kv.end()) {
+      not_triaxial(source, fmt::format("no '{}' in the 'triaxial' record", key));
+    }
+    return it->second;
+  };
+  DriverState d;
+  d.leg = parse_integer(field("leg"), 10, source, "leg");
+  d.within.steps = parse_integer(field("leg_steps"), 10, source, "leg_steps");
+  d.within.volume = parse_bit_pattern(field("check_volume"), source, "check_volume");
+  d.d_mean = parse_bit_pattern(field("d_mean"), source, "d_mean");
+  d.v_solid = parse_bit_pattern(field("v_solid"), source, "v_solid");
+  d.preparation_steps = parse_integer(field("preparation_steps"), 10, source, "preparation_steps");
+  d.preparation_e = parse_bit_pattern(field("preparation_e"), source, "preparation_e");
+  const bool restored =
+      parse_integer(field("friction_restored"), 10, source, "friction_restored") == 1;
+  {
+    std::istringstream in(get("stages"));
+    for (std::string line; std::getline(in, line);) {
+      std::istringstream f(line);
+      std::string w[5];
+      f >> w[0] >> w[1] >> w[2] >> w[3] >> w[4];
+      StageState s;
+      s.stage = static_cast<int>(parse_integer(w[0], 10, source, "stage"));
+      s.particles = parse_integer(w[1], 10, source, "stage particles");
+      s.steps = parse_integer(w[2], 10, source, "stage steps");
+      s.membrane_contacts = parse_integer(w[3], 10, source, "stage membrane contacts");
+      s.converged = parse_integer(w[4], 10, source, "stage converged flag") == 1;
+      for_each_record_number(s, [&](double& v) {
+        std::string x;
+        f >> x;
+        v = parse_bit_pattern(x, source, "stage record");
+      });
+      d.records.push_back(s);
+    }
+  }
+  for (auto [name, series] : {std::pair{"snapshots", &d.particle_series},
+                              std::pair{"membrane_snapshots", &d.membrane_series}}) {
+    std::istringstream in(get(name));
+    for (std::string time, file; in >> time >> file;) {
+      series->push_back({parse_bit_pattern(time, source, name), file});
+    }
+  }
+  const std::size_t done = d.leg == 0 ? 0 : d.leg - 1;  // stages recorded before leg `leg`
+  if (d.leg > legs || d.records.size() != done || d.particle_series.size() != done ||
+      d.membrane_series.size() != done || restored != (d.leg >= 1)) {
+    not_triaxial(source,
+                 fmt::format("leg {} of {} with {} recorded stages: not this config's protocol",
+                             d.leg, legs, d.records.size()));
+  }
+  return d;
+}
+
+// A checkpoint of a triaxial run by its name: stage-NNN-step-S.ckpt (within
+// stage N, at step S) or stage-NNN.ckpt (the end of stage N).
+struct CheckpointName {
+  std::uint64_t stage = 0;
+  bool stage_end = false;
+  std::uint64_t step = 0;
+  fs::path path;
+  [[nodiscard]] auto order() const { return std::tuple(stage, stage_end, step); }
+};
+
+// The triaxial checkpoints in `dir`, oldest first.
+std::vector<CheckpointName> list_checkpoints(const fs::path& dir) {
+  std::vector<CheckpointName> found;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) {
+    return found;
+  }
+  auto digits = [](const std::string& s, std::size_t& pos, std::uint64_t& value) {
+    const auto [end, err] = std::from_chars(s.data() + pos, s.data() + s.size(), value);
+    if (err != std::errc{} || end == s.data() + pos) {
+      return false;
+    }
+    pos = static_cast<std::size_t>(end - s.data());
+    return true;
+  };
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    CheckpointName c;
+    c.path = entry.path();
+    std::size_t pos = 6;
+    if (name.rfind("stage-", 0) != 0 || !digits(name, pos, c.stage)) {
+      continue;
+    }
+    const std::string rest = name.substr(pos);
+    if (rest == ".ckpt") {
+      c.stage_end = true;
+    } else if (rest.rfind("-step-", 0) == 0) {
+      pos += 6;
+      if (!digits(name, pos, c.step) || name.substr(pos) != ".ckpt") {
+        continue;
+      }
+    } else {
+      continue;
+    }
+    found.push_back(c);
+  }
+  std::sort(found.begin(), found.end(),
+            [](const CheckpointName& a, const CheckpointName& b) { return a.order() < b.order(); });
+  return found;
+}
+
+// The wall times of the stages before a restart are not in the checkpoint:
+// they come from the states.csv of the checkpoint's run directory, row by row
+// while its rows are the checkpoint's stages (all other columns equal).
+void recover_wall_times(std::vector<StageState>& records, const fs::path& states_file) {
+  std::ifstream in(states_file);
+  std::string line;
+  if (!in || !std::getline(in, line)) {
+    return;
+  }
+  auto fields = [](const std::string& row) {
+    std::vector<std::string> f;
+    std::istringstream r(row);
+    for (std::string x; std::getline(r, x, ',');) {
+      f.push_back(x);
+    }
+    return f;
+  };
+  constexpr std::size_t wall_column = 14;
+  for (auto& record : records) {
+    if (!std::getline(in, line)) {
+      return;
+    }
+    std::string expected = states_row(record);
+    expected.pop_back();  // the newline
+    auto have = fields(line);
+    const auto want = fields(expected);
+    if (have.size() != want.size() || have.size() <= wall_column) {
+      return;
+    }
+    const std::string wall = have[wall_column];
+    have[wall_column] = want[wall_column];
+    if (have != want) {
+      return;
+    }
+    record.wall_s = std::strtod(wall.c_str(), nullptr);
+  }
+}
+
 }  // namespace
 
 TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& config) {
   std::ostream* log = options.log;
   const auto& t = *config.triaxial;
   const std::string source = config.source.string();
-  if (!options.restart.empty() || options.resume) {
-    throw InputError("command line", options.resume ? "--resume" : "--restart", "with a [cell] config",
-                     "a fresh run: triaxial runs do not restart from checkpoints yet (docs/triaxial.md)");
-  }
   const fs::path dir = options.output.empty() ? config.output.directory : options.output;
-  // ---- Input, all of it before any file is written.
-  Sample sample = make_sample(config);
-  engine::SimulationSettings settings = cell_simulation(config, t.stresses.front());
-  const double friction = settings.contact.friction;
-  auto preparation_law = settings.contact;
-  preparation_law.friction = t.preparation_friction;
-  settings.contact = preparation_law;
-  engine::Simulation sim(settings, std::move(sample.particles), std::move(sample.clumps), source);
+  const std::size_t legs = t.stresses.size() + 1;  // the preparation, then the stages
 
-  const bool previous = fs::exists(dir / "states.csv");
-  if (previous && !options.force) {
-    throw InputError("command line", "output directory", dir.string(),
-                     "a directory without a previous run (--force replaces it)");
+  // ---- Input, all of it before any file is written.
+  fs::path restart = options.restart;
+  if (options.resume) {
+    if (!restart.empty()) {
+      throw InputError("command line", "--resume", "with --restart", "one of the two");
+    }
+    const auto found = list_checkpoints(dir / "checkpoints");
+    if (found.empty()) {
+      throw InputError("command line", "--resume", (dir / "checkpoints").string(),
+                       "a run directory holding a checkpoint (checkpoints/stage-*.ckpt)");
+    }
+    restart = found.back().path;
+  }
+  const auto templates = load_templates(config);
+  engine::SimulationSettings settings = cell_simulation(config, t.stresses.front());
+  const contact::ContactLawSettings law = settings.contact;  // restored after the preparation
+  settings.contact.friction = t.preparation_friction;
+  std::optional<engine::Simulation> sim;
+  DriverState state;
+  std::uint32_t checkpoint_threads = 0;
+  if (restart.empty()) {
+    Sample sample = make_sample(config, templates);
+    sim.emplace(settings, std::move(sample.particles), std::move(sample.clumps), source);
+    state.d_mean = mean_diameter(*sim);
+    state.v_solid = solid_volume(*sim);
+  } else {
+    io::Checkpoint checkpoint = io::read_checkpoint(restart);
+    if (checkpoint.config_hash != config.physics_hash) {
+      throw InputError(fmt::format(
+          "{}: written by a run with other physics than {} (physics hash {:016x} vs {:016x}); a "
+          "restart of a triaxial run may change only simulation.threads and [output]",
+          restart.string(), source, checkpoint.config_hash, config.physics_hash));
+    }
+    state = read_driver_state(checkpoint.attachments, restart.string(), legs);
+    checkpoint_threads = checkpoint.threads;
+    state::ClumpStore clumps = checkpoint.clumps;
+    if (!all_spheres(templates)) {
+      clumps.shapes = templates;
+    }
+    // Built as the fresh run was (preparation friction: the same critical
+    // timestep); the friction of the phase reached is set after the restore.
+    sim.emplace(settings, checkpoint.particles, std::move(clumps), source);
+    if (std::bit_cast<std::uint64_t>(sim->timestep()) !=
+        std::bit_cast<std::uint64_t>(checkpoint.timestep)) {
+      throw InputError(fmt::format("{}: timestep {:.17g} s differs from this config's {:.17g} s",
+                                   restart.string(), checkpoint.timestep, sim->timestep()));
+    }
+    io::restore_checkpoint(*sim, std::move(checkpoint), restart.string());
+    if (state.leg >= 1) {
+      sim->set_contact_law(law, source);
+    }
+    recover_wall_times(state.records,
+                       fs::absolute(restart).parent_path().parent_path() / "states.csv");
+  }
+
+  // ---- The run directory.
+  const bool previous = fs::exists(dir / "states.csv") || fs::exists(dir / "checkpoints");
+  if (restart.empty() && previous && !options.force) {
+    throw InputError(
+        "command line", "output directory", dir.string(),
+        "a directory without a previous run (--force replaces it, --resume continues it)");
   }
   io::ensure_writable_directory(dir, "output.directory");
-  for (const char* name : {"states.csv", "summary.json", "snapshots.pvd", "membrane.pvd"}) {
-    fs::remove(dir / name);
+  if (restart.empty()) {
+    for (const char* name : {"states.csv", "summary.json", "snapshots.pvd", "membrane.pvd"}) {
+      fs::remove(dir / name);
+    }
+    fs::remove_all(dir / "snapshots");
+    fs::remove_all(dir / "checkpoints");
   }
-  fs::remove_all(dir / "snapshots");
   fs::create_directories(dir / "snapshots");
+  fs::create_directories(dir / "checkpoints");
   io::write_file_atomically(dir / "config.toml", [&](std::ostream& out) { out << config.text; });
 
   const auto run_start = Clock::now();
-  const std::size_t bodies = body_count(sim);
-  const double v_solid = solid_volume(sim);
+  const std::uint64_t first_step = sim->step_count();
+  const std::size_t bodies = body_count(*sim);
+  const double v_solid = state.v_solid;
   const double cylinder = std::numbers::pi * t.radius * t.radius * t.height;
   if (log != nullptr) {
-    *log << fmt::format("triaxial cell: {} {} (d_e {:.4g} to {:.4g} mm) in a cylinder R = {:.4g} mm, "
-                        "H = {:.4g} mm: solid fraction {:.3f} as placed; dt = {:.4g} s; {} stages "
-                        "{:.4g} to {:.4g} MPa\n",
-                        bodies, sim.clumps().empty() ? "spheres" : "clumps", t.d_min * 1e3,
-                        t.d_max * 1e3, t.radius * 1e3, t.height * 1e3, v_solid / cylinder,
-                        sim.timestep(), t.stresses.size(), t.stresses.front() * 1e-6,
-                        t.stresses.back() * 1e-6);
+    *log << fmt::format(
+        "triaxial cell: {} {} (d_e {:.4g} to {:.4g} mm) in a cylinder R = {:.4g} mm, "
+        "H = {:.4g} mm: solid fraction {:.3f} as placed; dt = {:.4g} s; {} stages "
+        "{:.4g} to {:.4g} MPa\n",
+        bodies, sim->clumps().empty() ? "spheres" : "clumps", t.d_min * 1e3, t.d_max * 1e3,
+        t.radius * 1e3, t.height * 1e3, v_solid / cylinder, sim->timestep(), t.stresses.size(),
+        t.stresses.front() * 1e-6, t.stresses.back() * 1e-6);
+    if (!restart.empty()) {
+      *log << fmt::format(
+          "  restarting from {} at step {}, t = {:.6g} s: {} stage(s) recorded, {}\n",
+          restart.string(), sim->step_count(), sim->time(), state.records.size(),
+          state.leg == legs ? "the protocol is complete"
+          : state.within.steps > 0
+              ? fmt::format(
+                    "{} steps into {}", state.within.steps,
+                    state.leg == 0 ? "the preparation" : fmt::format("stage {}", state.leg - 1))
+              : fmt::format("at the start of stage {}", state.leg - 1));
+      if (checkpoint_threads != static_cast<std::uint32_t>(config.simulation.threads)) {
+        *log << fmt::format(
+            "  warning: the checkpoint was written with {} thread(s), this run uses {}: the "
+            "continuation is valid but not bit-identical to an uninterrupted run\n",
+            checkpoint_threads, config.simulation.threads);
+      }
+    }
+    log->flush();
   }
-  StageRunner runner(sim, config, log);
+  StageRunner runner(*sim, config, log, state.d_mean, state.v_solid);
   {
     EscapeBox box;
     const double margin = 2 * std::max(t.radius, t.height);
@@ -350,47 +708,123 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     runner.box_ = box;
   }
 
-  std::vector<io::PvdEntry> particle_series;
-  std::vector<io::PvdEntry> membrane_series;
   std::string states = states_header;
+  for (const auto& s : state.records) {
+    states += states_row(s);
+  }
+  if (!restart.empty()) {
+    // The restored rows and series (forgetting what a previous attempt wrote
+    // after the checkpoint).
+    io::write_file_atomically(dir / "states.csv", [&](std::ostream& out) { out << states; });
+    if (!state.particle_series.empty()) {
+      io::write_pvd(dir / "snapshots.pvd", state.particle_series);
+      io::write_pvd(dir / "membrane.pvd", state.membrane_series);
+    }
+  }
   auto record = [&](const StageState& s) {
     states += states_row(s);
     io::write_file_atomically(dir / "states.csv", [&](std::ostream& out) { out << states; });
     const std::string stem = fmt::format("stage-{:03d}", s.stage);
-    write_particle_vtu(dir / "snapshots" / (stem + ".vtu"), sim);
-    write_membrane_vtu(dir / "snapshots" / ("membrane-" + stem + ".vtu"), *sim.membrane());
-    particle_series.push_back({static_cast<double>(s.stage), "snapshots/" + stem + ".vtu"});
-    membrane_series.push_back({static_cast<double>(s.stage), "snapshots/membrane-" + stem + ".vtu"});
-    io::write_pvd(dir / "snapshots.pvd", particle_series);
-    io::write_pvd(dir / "membrane.pvd", membrane_series);
+    write_particle_vtu(dir / "snapshots" / (stem + ".vtu"), *sim);
+    write_membrane_vtu(dir / "snapshots" / ("membrane-" + stem + ".vtu"), *sim->membrane());
+    state.particle_series.push_back({static_cast<double>(s.stage), "snapshots/" + stem + ".vtu"});
+    state.membrane_series.push_back(
+        {static_cast<double>(s.stage), "snapshots/membrane-" + stem + ".vtu"});
+    io::write_pvd(dir / "snapshots.pvd", state.particle_series);
+    io::write_pvd(dir / "membrane.pvd", state.membrane_series);
   };
+  // A checkpoint of the current state; the run then continues exactly as one
+  // restarted from it will.
+  auto write_checkpoint = [&](const fs::path& file) {
+    io::Checkpoint c = io::capture_checkpoint(*sim, config.physics_hash);
+    c.attachments = driver_attachments(state);
+    io::write_checkpoint(file, c);
+    io::align_with_restart(*sim);
+  };
+  const auto& interval = config.output.checkpoint_interval;
+  const std::uint64_t checkpoint_every =
+      interval && *interval > 0
+          ? std::max<std::uint64_t>(
+                1, static_cast<std::uint64_t>(std::llround(*interval / sim->timestep())))
+          : 0;
 
-  // ---- Sample preparation: compaction with low friction, then friction restored.
-  const StageState compacted = runner.run(0, t.stresses.front(), "preparation (low friction)");
-  auto law = sim.settings().contact;
-  law.friction = friction;
-  sim.set_contact_law(law, source);
-  runner.reset_diagnostics();
-  std::vector<StageState> stage_states;
-  stage_states.push_back(runner.run(0, t.stresses.front(), "stage 0"));
-  stage_states.back().steps += compacted.steps;
-  stage_states.back().wall_s += compacted.wall_s;
-  record(stage_states.back());
-  // ---- Isotropic stages.
-  for (std::size_t k = 1; k < t.stresses.size(); ++k) {
-    stage_states.push_back(
-        runner.run(static_cast<int>(k), t.stresses[k], fmt::format("stage {}", k)));
-    record(stage_states.back());
+  // ---- The legs: the preparation (compaction with low friction, then the
+  // friction restored), then the stages; from where a checkpoint left off.
+  double preparation_wall_s = 0;
+  try {
+    while (state.leg < legs) {
+      const std::size_t leg = state.leg;
+      const std::size_t stage = leg == 0 ? 0 : leg - 1;
+      auto at_check = [&](const StageProgress&) {
+        const std::uint64_t s = sim->step_count();
+        if (checkpoint_every == 0 ||
+            s / checkpoint_every == (s - t.check_interval) / checkpoint_every) {
+          return;
+        }
+        write_checkpoint(dir / "checkpoints" /
+                         fmt::format("stage-{:03d}-step-{:012d}.ckpt", stage, s));
+        const int keep = config.output.keep_checkpoints;
+        std::vector<fs::path> within;
+        for (const auto& c : list_checkpoints(dir / "checkpoints")) {
+          if (!c.stage_end) {
+            within.push_back(c.path);
+          }
+        }
+        for (std::size_t k = 0; keep > 0 && k + static_cast<std::size_t>(keep) < within.size();
+             ++k) {
+          fs::remove(within[k]);
+        }
+      };
+      StageState s =
+          runner.run(static_cast<int>(stage), t.stresses[stage],
+                     leg == 0 ? "preparation (low friction)" : fmt::format("stage {}", stage),
+                     state.within, at_check);
+      state.within.steps = 0;  // within.volume stays: the next leg's reference
+      ++state.leg;
+      if (leg == 0) {
+        state.preparation_steps = s.steps;
+        state.preparation_e = s.e;
+        preparation_wall_s = s.wall_s;
+        sim->set_contact_law(law, source);
+        runner.reset_diagnostics();
+        continue;
+      }
+      if (stage == 0) {
+        s.steps += state.preparation_steps;
+        s.wall_s += preparation_wall_s;
+      }
+      state.records.push_back(s);
+      record(s);
+      write_checkpoint(dir / "checkpoints" / fmt::format("stage-{:03d}.ckpt", stage));
+    }
+  } catch (const RuntimeFault& fault) {
+    // The newest checkpoint (each was written after check_state: finite, inside
+    // the escape box; the engine's leak check runs every leak_check_interval steps).
+    const auto found = list_checkpoints(dir / "checkpoints");
+    throw RuntimeFault(fmt::format("{}; last checkpoint: {}{}", fault.what(),
+                                   found.empty() ? "none" : found.back().path.string(),
+                                   found.empty() ? "" : " (--resume continues from it)"));
   }
 
+  const auto& records = state.records;
   const double wall = seconds_since(run_start);
   nlohmann::json stages = nlohmann::json::array();
-  for (const auto& s : stage_states) {
-    stages.push_back({{"stage", s.stage}, {"target_stress", s.target}, {"e", s.e}, {"p", s.p},
-                      {"q", s.q}, {"steps", s.steps}, {"wall_s", s.wall_s}, {"converged", s.converged}});
+  for (const auto& s : records) {
+    stages.push_back({{"stage", s.stage},
+                      {"target_stress", s.target},
+                      {"e", s.e},
+                      {"p", s.p},
+                      {"q", s.q},
+                      {"steps", s.steps},
+                      {"wall_s", s.wall_s},
+                      {"converged", s.converged}});
   }
-  std::uint64_t steps = sim.step_count();
-  const nlohmann::json summary = {
+  const std::uint64_t steps = sim->step_count();
+  const std::uint64_t steps_this_run = steps - first_step;
+  const double particle_steps_per_s = wall > 0 ? static_cast<double>(sim->particles().size()) *
+                                                     static_cast<double>(steps_this_run) / wall
+                                               : 0.0;
+  nlohmann::json summary = {
       {"status", "completed"},
       {"experiment", "isotropic compression in a triaxial cell"},
       {"config", source},
@@ -398,36 +832,46 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       {"seed", config.seed},
       {"threads", config.simulation.threads},
       {"particles", bodies},
-      {"spheres", sim.particles().size()},
-      {"clumps", sim.clumps().size()},
-      {"timestep", sim.timestep()},
-      {"critical_timestep", sim.critical_timestep()},
+      {"spheres", sim->particles().size()},
+      {"clumps", sim->clumps().size()},
+      {"timestep", sim->timestep()},
+      {"critical_timestep", sim->critical_timestep()},
       {"steps", steps},
-      {"time", sim.time()},
+      {"steps_this_run", steps_this_run},
+      {"time", sim->time()},
       {"wall_s", wall},
-      {"particle_steps_per_s", static_cast<double>(sim.particles().size()) * static_cast<double>(steps) / wall},
+      {"particle_steps_per_s", particle_steps_per_s},
       {"solid_fraction_placed", v_solid / cylinder},
-      {"initial_voids_ratio", stage_states.front().e},
-      {"final_voids_ratio", stage_states.back().e},
-      {"preparation", {{"friction", t.preparation_friction}, {"steps", compacted.steps},
-                       {"voids_ratio", compacted.e}}},
+      {"initial_voids_ratio", records.front().e},
+      {"final_voids_ratio", records.back().e},
+      {"preparation",
+       {{"friction", t.preparation_friction},
+        {"steps", state.preparation_steps},
+        {"voids_ratio", state.preparation_e}}},
       {"stages", stages},
-      {"state_hash", fmt::format("{:016x}", state_hash(sim.particles()))},
+      {"state_hash", fmt::format("{:016x}", state_hash(sim->particles()))},
   };
-  io::write_file_atomically(dir / "summary.json", [&](std::ostream& out) { out << summary.dump(2) << "\n"; });
+  summary["restarted_from"] =
+      restart.empty() ? nlohmann::json(nullptr) : nlohmann::json(restart.string());
+  io::write_file_atomically(dir / "summary.json",
+                            [&](std::ostream& out) { out << summary.dump(2) << "\n"; });
   if (log != nullptr) {
-    *log << fmt::format("done: {} stages, e {:.4f} -> {:.4f}, {} steps in {:.1f} s ({:.3g} particle-steps/s); "
-                        "outputs in {}\n",
-                        stage_states.size(), stage_states.front().e, stage_states.back().e, steps, wall,
-                        static_cast<double>(sim.particles().size()) * static_cast<double>(steps) / wall,
-                        dir.string());
+    *log << fmt::format(
+        "done: {} stages, e {:.4f} -> {:.4f}, {} steps ({} in this run) in {:.1f} s "
+        "({:.3g} particle-steps/s); outputs in {}\n",
+        records.size(), records.front().e, records.back().e, steps, steps_this_run, wall,
+        particle_steps_per_s, dir.string());
     for (int k = 0; k < static_cast<int>(engine::Stage::count); ++k) {
       *log << fmt::format("  {:<24} {:9.3f} s\n", engine::stage_name(static_cast<engine::Stage>(k)),
-                          sim.stage_times().seconds[k]);
+                          sim->stage_times().seconds[k]);
     }
   }
-  return {dir, stage_states.size(), stage_states.front().e, stage_states.back().e, steps,
-          state_hash(sim.particles())};
+  return {dir,
+          records.size(),
+          records.front().e,
+          records.back().e,
+          steps,
+          state_hash(sim->particles())};
 }
 
 }  // namespace crushdem::experiment

@@ -212,6 +212,9 @@ Checkpoint capture_checkpoint(const engine::Simulation& sim, std::uint64_t confi
   c.pairs.contact_stamp = pairs.contact_stamp;
   c.pairs.stamp = pairs.stamp;
   c.walls = sim.wall_contacts();
+  if (const auto* membrane = sim.membrane()) {
+    c.cell = CellCheckpoint{membrane->state(), sim.settings().cell->axial_stress};
+  }
   return c;
 }
 
@@ -283,6 +286,22 @@ void write_checkpoint(const std::filesystem::path& path, const Checkpoint& c) {
     w.array(*a);
   }
   w.array(walls.touching);
+
+  w.u8(c.cell ? 1 : 0);
+  if (c.cell) {
+    const auto& m = c.cell->membrane;
+    for (const auto* points : {&m.nodes, &m.velocities}) {
+      w.u64(points->size());
+      for (const Vec3& v : *points) {
+        w.vec3(v);
+      }
+    }
+    w.array(m.stiffness_memory);
+    w.f64(m.z_lo);
+    w.f64(m.z_hi);
+    w.f64(m.confining_pressure);
+    w.f64(c.cell->axial_stress);
+  }
 
   w.u64(c.attachments.size());
   for (const auto& [name, text] : c.attachments) {
@@ -445,6 +464,30 @@ Checkpoint read_checkpoint(const std::filesystem::path& path) {
     }
   }
 
+  const std::uint8_t has_cell = r.u8();
+  if (has_cell > 1) {
+    r.corrupt("cell flag");
+  }
+  if (has_cell == 1) {
+    CellCheckpoint cell;
+    auto& m = cell.membrane;
+    for (auto* points : {&m.nodes, &m.velocities}) {
+      points->resize(r.count(24));
+      for (Vec3& v : *points) {
+        v = r.vec3();
+      }
+    }
+    m.stiffness_memory = r.array<double>();
+    m.z_lo = r.f64();
+    m.z_hi = r.f64();
+    m.confining_pressure = r.f64();
+    cell.axial_stress = r.f64();
+    if (m.velocities.size() != m.nodes.size() || m.stiffness_memory.size() != m.nodes.size()) {
+      r.corrupt("membrane arrays of different lengths");
+    }
+    c.cell = std::move(cell);
+  }
+
   const std::uint64_t na = r.count(16);
   for (std::uint64_t k = 0; k < na; ++k) {
     std::string name = r.text();
@@ -471,19 +514,42 @@ void restore_checkpoint(engine::Simulation& sim, Checkpoint c, const std::string
   }
   for (const auto shape : c.clumps.shape) {
     if (shape >= sim.clumps().shapes.size()) {
-      throw InputError(source, "clumps.shape", std::to_string(shape),
-                       fmt::format("a shape index below {} (the config's shapes)",
-                                   sim.clumps().shapes.size()));
+      throw InputError(
+          source, "clumps.shape", std::to_string(shape),
+          fmt::format("a shape index below {} (the config's shapes)", sim.clumps().shapes.size()));
     }
+  }
+  if (c.cell.has_value() != (sim.membrane() != nullptr)) {
+    throw InputError(source, "cell", c.cell ? "a triaxial cell" : "no triaxial cell",
+                     sim.membrane() != nullptr ? "a checkpoint of a triaxial run ([cell])"
+                                               : "a checkpoint of a run without [cell]");
+  }
+  if (c.cell && c.cell->membrane.nodes.size() != sim.membrane()->nodes().size()) {
+    throw InputError(
+        source, "membrane nodes", std::to_string(c.cell->membrane.nodes.size()),
+        fmt::format("{} nodes (the config's n_around x n_rings)", sim.membrane()->nodes().size()));
   }
   sim.particles() = std::move(c.particles);
   c.clumps.shapes = std::move(sim.clumps().shapes);
   sim.clumps() = std::move(c.clumps);
   sim.mutable_pair_contacts() = std::move(c.pairs);
   sim.mutable_wall_contacts() = std::move(c.walls);
+  if (c.cell) {
+    sim.membrane()->set_state(c.cell->membrane);  // also rebuilds the membrane's lookup
+    sim.set_cell_targets(c.cell->axial_stress, c.cell->membrane.confining_pressure);
+  }
   sim.restore_clock(c.time, c.step);
   sim.mark_forces_valid();
   sim.force_rebuild_next_step();
+}
+
+void align_with_restart(engine::Simulation& sim) {
+  sim.force_rebuild_next_step();
+  if (auto* membrane = sim.membrane()) {
+    // set_state(state()) changes no value; it rebuilds the (theta, z) lookup,
+    // whose rebuild schedule depends on the node positions at the last build.
+    membrane->set_state(membrane->state());
+  }
 }
 
 }  // namespace crushdem::io

@@ -640,6 +640,27 @@ std::uint64_t physics_hash(const RunConfig& c) {
     text += fmt::format(" wall={} n={:a},{:a},{:a} v={:a},{:a},{:a}", w.name, w.normal.x,
                         w.normal.y, w.normal.z, w.velocity.x, w.velocity.y, w.velocity.z);
   }
+  if (c.triaxial) {
+    // A triaxial run: everything but [output] and threads (the stages a
+    // checkpoint has done depend on all of it).
+    const auto& t = *c.triaxial;
+    text += fmt::format(
+        " cell R={:a} H={:a} around={} rings={} vm={:a} vp={:a} am={:a} ap={:a} count={} "
+        "d={:a},{:a} mu_prep={:a} ufr={:a} servo={:a} I={:a} check={} max={}",
+        t.radius, t.height, t.n_around, t.n_rings, t.membrane_max_speed, t.platen_max_speed,
+        t.membrane_relaxation, t.platen_relaxation, t.count, t.d_min, t.d_max,
+        t.preparation_friction, t.unbalanced_force_ratio, t.servo_error, t.inertial_number,
+        t.check_interval, t.max_steps);
+    for (const auto& shape : t.shapes) {
+      text += " sample_shape=" + shape.filename().string();
+    }
+    for (const double f : t.fractions) {
+      text += fmt::format(" fraction={:a}", f);
+    }
+    for (const double stress : t.stresses) {
+      text += fmt::format(" stress={:a}", stress);
+    }
+  }
   return fnv1a(text);
 }
 

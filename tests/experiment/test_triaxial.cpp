@@ -1,8 +1,10 @@
 // The triaxial experiment of `crushdem run` ([cell] configs): the stable
 // columns of states.csv, isotropic stages in equilibrium, no leak in a fast
-// compression, elastic unloading of a frictionless sample, bad configs.
+// compression, elastic unloading of a frictionless sample, bad configs,
+// restarts from checkpoints (identical continuation, other physics refused).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -11,6 +13,7 @@
 
 #include "crushdem/core/error.hpp"
 #include "crushdem/experiment/run_driver.hpp"
+#include "crushdem/io/checkpoint.hpp"
 #include "run_fixture.hpp"
 
 namespace fs = std::filesystem;
@@ -45,11 +48,15 @@ std::string config(const std::string& protocol, double friction = 0.5, double sp
          "[output]\nprogress_interval = 0\n";
 }
 
-crushdem::experiment::RunResult run(const fs::path& dir, const std::string& text) {
+// Runs `text` into dir/out; restart: a checkpoint to continue from.
+crushdem::experiment::RunResult run(const fs::path& dir, const std::string& text,
+                                    const fs::path& restart = {}, bool resume = false) {
   crushdem::test::write_text(dir / "config.toml", text);
   crushdem::experiment::RunOptions o;
   o.config = dir / "config.toml";
   o.output = dir / "out";
+  o.restart = restart;
+  o.resume = resume;
   return crushdem::experiment::run(o);
 }
 
@@ -188,6 +195,149 @@ TEST(Triaxial, BadConfigsAreRefusedBeforeAnyWork) {
              {"protocol.end_stress", "above start_stress"});
   expect_bad("unknown", config("start_stress = 1e5\nend_stress = 1e6\nstages = 2\nspeed = 3\n"),
              {"protocol.speed", "start_stress"});
+}
+
+// Three stages after the preparation, each leg capped at 8000 steps (they end
+// unconverged, at 0.8 to 0.98 of the targets with 3.5 to 4 contacts a sphere:
+// enough for the identity of the continuation), the servos at 1 m/s so that
+// the cell closes within the preparation and stage 0, and a checkpoint every
+// 1500 steps or so within the legs besides those at the ends of the stages,
+// all kept.
+std::string restart_config(double friction = 0.5) {
+  std::string text = config("stresses = [1e5, 3e5, 1e6]\n", friction, 1.0);
+  text.replace(text.find("max_steps = 400000"), 18, "max_steps = 8000");
+  return text + "checkpoint_interval = 3e-4\nkeep_checkpoints = 0\n";
+}
+
+// states.csv as rows of fields without wall_s (column 14), which is wall time.
+std::vector<std::vector<std::string>> states_without_wall_time(const fs::path& file) {
+  std::vector<std::vector<std::string>> rows;
+  std::istringstream in(crushdem::test::read_text(file));
+  for (std::string line; std::getline(in, line);) {
+    std::vector<std::string> fields;
+    std::istringstream r(line);
+    for (std::string f; std::getline(r, f, ',');) {
+      fields.push_back(f);
+    }
+    EXPECT_GT(fields.size(), 14U) << line;
+    if (fields.size() > 14) {
+      fields.erase(fields.begin() + 14);
+    }
+    rows.push_back(fields);
+  }
+  return rows;
+}
+
+void expect_same_run(const fs::path& a, const fs::path& b) {
+  using crushdem::test::read_text;
+  const auto rows = states_without_wall_time(a / "states.csv");
+  EXPECT_EQ(rows.size(), 4U);  // header + stages 0, 1, 2
+  EXPECT_EQ(rows, states_without_wall_time(b / "states.csv"));
+  const auto final_a = read_text(a / "checkpoints/stage-002.ckpt");
+  EXPECT_FALSE(final_a.empty());
+  EXPECT_TRUE(final_a == read_text(b / "checkpoints/stage-002.ckpt")) << "final checkpoints differ";
+  for (const char* f : {"snapshots/stage-002.vtu", "snapshots/membrane-stage-002.vtu",
+                        "snapshots.pvd", "membrane.pvd"}) {
+    EXPECT_TRUE(read_text(a / f) == read_text(b / f)) << f << " differs";
+  }
+}
+
+TEST(Triaxial, RestartsFromCheckpointsContinueIdentically) {
+  using crushdem::test::read_text;
+  const fs::path dir = fresh("restart");
+  const std::string text = restart_config();
+  fs::create_directories(dir / "whole");
+  const auto whole = run(dir / "whole", text);
+  const fs::path checkpoints = dir / "whole/out/checkpoints";
+  for (const char* f : {"stage-000.ckpt", "stage-001.ckpt", "stage-002.ckpt"}) {
+    ASSERT_TRUE(fs::exists(checkpoints / f)) << f;
+  }
+  std::vector<fs::path> within;  // checkpoints within a stage: stage-NNN-step-SSSSSSSSSSSS.ckpt
+  for (const auto& entry : fs::directory_iterator(checkpoints)) {
+    if (entry.path().filename().string().find("-step-") != std::string::npos) {
+      within.push_back(entry.path());
+    }
+  }
+  std::sort(within.begin(), within.end());
+  ASSERT_GT(within.size(), 10U);
+  EXPECT_EQ(within.front().filename().string().rfind("stage-000-step-", 0), 0U);
+
+  // From the end of stage 1, into another directory.
+  fs::create_directories(dir / "from_stage_1");
+  const auto a = run(dir / "from_stage_1", text, checkpoints / "stage-001.ckpt");
+  EXPECT_EQ(a.state_hash, whole.state_hash);
+  EXPECT_EQ(a.steps, whole.steps);
+  expect_same_run(dir / "whole/out", dir / "from_stage_1/out");
+
+  // From within the preparation (the first checkpoint: low friction).
+  const auto early = crushdem::io::read_checkpoint(within.front());
+  ASSERT_TRUE(early.cell.has_value());
+  EXPECT_EQ(early.cell->membrane.nodes.size(), 20U * 11U);
+  EXPECT_NE(early.attachments.at("triaxial").find("leg 0\n"), std::string::npos)
+      << early.attachments.at("triaxial");
+  EXPECT_NE(early.attachments.at("triaxial").find("friction_restored 0"), std::string::npos);
+  fs::create_directories(dir / "from_preparation");
+  const auto b = run(dir / "from_preparation", text, within.front());
+  EXPECT_EQ(b.state_hash, whole.state_hash);
+  expect_same_run(dir / "whole/out", dir / "from_preparation/out");
+
+  // --resume after an interruption in stage 2: the newest checkpoint left is
+  // the last one within stage 2; earlier rows keep their wall times.
+  const std::string states = read_text(dir / "whole/out/states.csv");
+  const auto rows = states_without_wall_time(dir / "whole/out/states.csv");
+  const std::string final_checkpoint = read_text(checkpoints / "stage-002.ckpt");
+  fs::remove(checkpoints / "stage-002.ckpt");
+  const auto c = run(dir / "whole", text, {}, true);
+  EXPECT_EQ(c.state_hash, whole.state_hash);
+  EXPECT_TRUE(read_text(checkpoints / "stage-002.ckpt") == final_checkpoint);
+  EXPECT_EQ(states_without_wall_time(dir / "whole/out/states.csv"), rows);
+  std::istringstream in(states);
+  std::string line;
+  std::getline(in, line);
+  for (int row = 0; row < 2; ++row) {  // stages 0 and 1: whole rows, wall_s included
+    std::getline(in, line);
+    EXPECT_NE(read_text(dir / "whole/out/states.csv").find(line + "\n"), std::string::npos) << line;
+  }
+}
+
+TEST(Triaxial, RefusesACheckpointOfOtherPhysics) {
+  const fs::path dir = fresh("other_physics");
+  std::string text = restart_config();
+  text.replace(text.find("stresses = [1e5, 3e5, 1e6]"), 26, "stresses = [1e5]");
+  fs::create_directories(dir / "whole");
+  run(dir / "whole", text);
+  const fs::path checkpoint = dir / "whole/out/checkpoints/stage-000.ckpt";
+  ASSERT_TRUE(fs::exists(checkpoint));
+  auto changed = [&](const std::string& from, const std::string& to) {
+    std::string t = text;
+    t.replace(t.find(from), from.size(), to);
+    return t;
+  };
+  std::string other_friction = restart_config(0.4);
+  other_friction.replace(other_friction.find("stresses = [1e5, 3e5, 1e6]"), 26, "stresses = [1e5]");
+  const std::vector<std::string> others = {
+      other_friction,                                                       // [contact] friction
+      changed("preparation_friction = 0.1", "preparation_friction = 0.2"),  // [sample]
+      changed("stresses = [1e5]", "stresses = [1e5, 2e5]"),                 // [protocol]
+      changed("n_rings = 11", "n_rings = 13"),                              // [cell]
+  };
+  for (std::size_t k = 0; k < others.size(); ++k) {
+    const fs::path other = dir / ("other_" + std::to_string(k));
+    fs::create_directories(other);
+    try {
+      run(other, others[k], checkpoint);
+      ADD_FAILURE() << "no error for change " << k;
+    } catch (const crushdem::InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("other physics"), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(other / "out"));
+  }
+  // The same physics with other outputs and threads is accepted.
+  std::string same = changed("keep_checkpoints = 0", "keep_checkpoints = 2");
+  same.replace(same.find("threads = 1"), 11, "threads = 2");
+  fs::create_directories(dir / "same");
+  EXPECT_NO_THROW(run(dir / "same", same, checkpoint));
+  EXPECT_TRUE(fs::exists(dir / "same/out/summary.json"));
 }
 
 }  // namespace

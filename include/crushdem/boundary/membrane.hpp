@@ -265,6 +265,7 @@ class Membrane {
   std::vector<std::uint32_t> bin_triangles_;
   std::vector<double> bin_min_radius_;  // [m] lower bound on the axis distance of its facets
   double inner_radius_bound_ = 0;       // [m] min of bin_min_radius_: nearer spheres are inside
+  std::vector<double> row_min_radius_;  // [m] the same per row of bins (z band)
   double lookup_z_lo_ = 0;              // [m] bottom of the bin grid (z_lo at the rebuild)
   double lookup_dz_ = 0;                // [m] bin height
   double lookup_skin_ = 0;              // [m] node displacement that forces a rebuild

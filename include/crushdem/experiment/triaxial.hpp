@@ -10,6 +10,13 @@
 //            snapshots/membrane-stage-NNN.vtu  the membrane at each stage (triangles)
 //            snapshots.pvd, membrane.pvd  time series of both
 //            summary.json                 initial voids ratio, stages, timing, profile
+//            checkpoints/stage-NNN.ckpt   at the end of every stage; with
+//                                         output.checkpoint_interval also
+//                                         stage-NNN-step-S.ckpt within a stage
+//
+// RunOptions::restart / resume continue from a checkpoint, bit for bit the
+// uninterrupted run with the same thread count (docs/checkpoints.md, "Triaxial
+// runs"); the physics hash must match (only threads and [output] may change).
 //
 // Sample preparation: particles placed at random (positions and orientations,
 // no overlap) in the cell's cylinder, then the cell closes on them with the

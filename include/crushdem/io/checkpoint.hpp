@@ -8,16 +8,19 @@
 //            map, owning clump per sphere), the ClumpStore (body arrays and
 //            members; the shapes come from the config), PairContacts (slots, keys, springs, stamps), WallContacts
 //            (walls with their moved points, entries, springs, forces,
-//            touching flags), then named text attachments (the run driver's
-//            recorder state)
+//            touching flags), the triaxial cell if there is one (membrane
+//            state, servo targets), then named text attachments (the run
+//            driver's recorder state)
 //   trailer  u64 FNV-1a hash of every byte before it
 // All numbers little endian, whatever the host; doubles as IEEE-754 bit
 // patterns, so the values come back exactly.
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
 
+#include "crushdem/boundary/membrane.hpp"
 #include "crushdem/contact/contact_store.hpp"
 #include "crushdem/state/clump_store.hpp"
 #include "crushdem/state/particle_store.hpp"
@@ -28,7 +31,16 @@ class Simulation;
 
 namespace crushdem::io {
 
-inline constexpr std::uint32_t checkpoint_version = 2;  // 2: clumps
+inline constexpr std::uint32_t checkpoint_version = 3;  // 2: clumps, 3: the triaxial cell
+
+// The triaxial cell's state that carries over from one step to the next
+// beyond the walls (the platens are walls: stored with their points and
+// velocities). The servo's measurements (Simulation::cell_state()) and the
+// membrane loads are recomputed by every step before they are used.
+struct CellCheckpoint {
+  boundary::MembraneState membrane;  // nodes, velocities, stiffness memory, platens, pressure
+  double axial_stress = 0;           // [Pa] the platen servo's target
+};
 
 struct Checkpoint {
   std::uint64_t config_hash = 0;  // RunConfig::physics_hash of the run that wrote it
@@ -40,6 +52,7 @@ struct Checkpoint {
   state::ClumpStore clumps;     // bodies and members (shapes are the config's: not stored)
   contact::PairContacts pairs;  // scratch (per_thread, active) left empty
   contact::WallContacts walls;
+  std::optional<CellCheckpoint> cell;              // set iff the simulation has a triaxial cell
   std::map<std::string, std::string> attachments;  // name -> text
 };
 
@@ -54,10 +67,19 @@ void write_checkpoint(const std::filesystem::path& path, const Checkpoint& check
 Checkpoint read_checkpoint(const std::filesystem::path& path);
 
 // Puts the checkpoint's state into `sim` (built from the same settings): the
-// clock, every particle array and the id map, the contact history and the
-// walls; then marks the stored forces valid and forces a neighbour rebuild at
-// the next step. Throws InputError if the particle count or the wall count
-// differs from the simulation's.
+// clock, every particle array and the id map, the contact history, the walls
+// and the cell (membrane state, servo targets); then marks the stored forces
+// valid and forces a neighbour rebuild at the next step (and a rebuild of the
+// membrane's lookup, which set_state does). Throws InputError if the particle,
+// wall or membrane node count differs from the simulation's, or one of the two
+// has a cell and the other not. The contact law is the simulation's: a driver
+// that changes it mid-run (triaxial sample preparation) sets it itself.
 void restore_checkpoint(engine::Simulation& sim, Checkpoint checkpoint, const std::string& source);
+
+// To call in the uninterrupted run right after writing a checkpoint: does to
+// `sim` what restore_checkpoint does to the continuing state (a neighbour
+// rebuild at the next step, the membrane's lookup rebuilt now), so that the
+// run and one restarted from the checkpoint continue identically, bit for bit.
+void align_with_restart(engine::Simulation& sim);
 
 }  // namespace crushdem::io
