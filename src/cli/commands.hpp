@@ -2,6 +2,8 @@
 // Each subcommand of `crushdem` lives in its own file and registers itself on
 // the top-level CLI11 app. The callback runs after all options are parsed and
 // validated, so bad input never starts work.
+#include <string>
+
 namespace CLI {
 class App;
 }
@@ -15,5 +17,9 @@ void register_apollonian_count(CLI::App& app);  // apollonian_count_command.cpp
 void register_bench_case(CLI::App& app);        // bench_case_command.cpp
 void register_run(CLI::App& app);               // run_command.cpp
 void register_sample(CLI::App& app);            // sample_command.cpp
+
+// `crushdem report` on a finished run directory (report_command.cpp); a failure
+// (no matplotlib, ...) is reported on stderr and returns false, never throws.
+bool report_after_run(const std::string& run_dir);
 
 }  // namespace crushdem::cli

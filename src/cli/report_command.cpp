@@ -209,6 +209,19 @@ void run_report(const ReportOptions& options) {
 
 }  // namespace
 
+bool report_after_run(const std::string& run_dir) {
+  try {
+    ReportOptions options;
+    options.run_dir = run_dir;
+    run_report(options);
+    return true;
+  } catch (const std::exception& e) {
+    std::cerr << "crushdem run: the run is complete, but its report could not be written: "
+              << e.what() << "\n(write it later with: crushdem report " << run_dir << ")\n";
+    return false;
+  }
+}
+
 void register_report(CLI::App& app) {
   auto options = std::make_shared<ReportOptions>();
   CLI::App* sub = app.add_subcommand(

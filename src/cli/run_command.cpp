@@ -4,6 +4,7 @@
 // crushdem::experiment::run (src/experiment/run_driver.cpp); this file only
 // maps options onto it.
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -18,7 +19,7 @@ void register_run(CLI::App& app) {
   auto quiet = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand(
       "run",
-      "Run a DEM simulation of spheres described by a TOML config (every key: docs/config.md).\n"
+      "Run a DEM simulation of spheres or clumps described by a TOML config (every key: docs/config.md).\n"
       "Writes into the run directory ([output] directory, default runs/<config name>/ beside\n"
       "the config): config.toml (copy), states.csv (one row per state_interval: step, time,\n"
       "kinetic_energy, contacts, wall_contacts, max_overlap_rel, unbalanced_force_ratio and\n"
@@ -28,7 +29,10 @@ void register_run(CLI::App& app) {
       "an escaped particle stops the run with exit code 1, keeping the last checkpoint.\n"
       "Continue a stopped run with --resume (newest checkpoint) or --restart FILE; the\n"
       "continuation is bit-identical to an uninterrupted run with the same thread count\n"
-      "(docs/checkpoints.md). Example: crushdem run examples/settle-bed.toml");
+      "(docs/checkpoints.md). With a [cell] table the config is a triaxial experiment\n"
+      "(docs/triaxial.md): sample preparation and isotropic stress stages, one states.csv row\n"
+      "and one snapshot per stage, and report.md with the e-log p curve at the end.\n"
+      "Examples: crushdem run examples/settle-bed.toml; crushdem run examples/iso-spheres.toml");
   cmd->add_option("CONFIG", options->config, "TOML config file")->required();
   auto* restart = cmd->add_option("--restart", options->restart,
                                   "Continue from this checkpoint file (checkpoints/step-*.ckpt)");
@@ -43,7 +47,11 @@ void register_run(CLI::App& app) {
   cmd->callback([options, quiet] {
     experiment::RunOptions o = *options;
     o.log = *quiet ? nullptr : &std::cout;
-    experiment::run(o);
+    const experiment::RunResult result = experiment::run(o);
+    // A triaxial run ends with its report (e-log p, stresses, the sample before and after).
+    if (std::filesystem::exists(result.directory / "membrane.pvd")) {
+      report_after_run(result.directory.string());
+    }
   });
 }
 

@@ -256,7 +256,8 @@ class StageRunner {
       const double err_r = std::abs(c.radial_stress / target - 1);
       const bool servo_ok = err_a < t_.servo_error && err_r < t_.servo_error;
       bool done = false;
-      if (servo_ok && s.inertial_number < t_.inertial_number) {
+      const bool kinetic_ok = sim_.kinetic_energy() < t_.kinetic_energy_ratio * std::max(p, 0.0) * c.volume;
+      if (servo_ok && kinetic_ok && s.inertial_number < t_.inertial_number) {
         const auto d = diagnostics_->measure(sim_);
         s.unbalanced_force_ratio = d.unbalanced_force_ratio;
         done = d.unbalanced_force_ratio < t_.unbalanced_force_ratio;

@@ -575,7 +575,9 @@ void read_triaxial(const toml::table& root, const std::string& file, RunConfig& 
   }
   if (const toml::table* eq = sub_table(root, "equilibrium", file)) {
     const Section s(*eq, "equilibrium", file,
-                    {"unbalanced_force_ratio", "servo_error", "inertial_number", "check_interval", "max_steps"});
+                    {"unbalanced_force_ratio", "servo_error", "inertial_number", "kinetic_energy_ratio",
+                     "check_interval", "max_steps"});
+    s.number_into(t.kinetic_energy_ratio, "kinetic_energy_ratio", "a ratio > 0", positive);
     s.number_into(t.unbalanced_force_ratio, "unbalanced_force_ratio", "a ratio > 0", positive);
     s.number_into(t.servo_error, "servo_error", "a relative error > 0", positive);
     s.number_into(t.inertial_number, "inertial_number", "an inertial number > 0", positive);
@@ -646,11 +648,11 @@ std::uint64_t physics_hash(const RunConfig& c) {
     const auto& t = *c.triaxial;
     text += fmt::format(
         " cell R={:a} H={:a} around={} rings={} vm={:a} vp={:a} am={:a} ap={:a} count={} "
-        "d={:a},{:a} mu_prep={:a} ufr={:a} servo={:a} I={:a} check={} max={}",
+        "d={:a},{:a} mu_prep={:a} ufr={:a} servo={:a} I={:a} ke={:a} check={} max={}",
         t.radius, t.height, t.n_around, t.n_rings, t.membrane_max_speed, t.platen_max_speed,
         t.membrane_relaxation, t.platen_relaxation, t.count, t.d_min, t.d_max,
         t.preparation_friction, t.unbalanced_force_ratio, t.servo_error, t.inertial_number,
-        t.check_interval, t.max_steps);
+        t.kinetic_energy_ratio, t.check_interval, t.max_steps);
     for (const auto& shape : t.shapes) {
       text += " sample_shape=" + shape.filename().string();
     }

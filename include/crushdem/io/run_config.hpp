@@ -72,6 +72,7 @@ struct TriaxialSettings {
   double unbalanced_force_ratio = 5e-3;  // [-] mean net force / mean contact force
   double servo_error = 0.01;             // [-] |sigma / target - 1| for axial and radial
   double inertial_number = 1e-4;         // [-] from the volumetric strain rate since the last check
+  double kinetic_energy_ratio = 1e-6;    // [-] kinetic energy / (p V_T), p the mean stress
   std::uint64_t check_interval = 1000;   // [steps] between checks, >= 1
   std::uint64_t max_steps = 2000000;     // [steps] per stage; reached: the state is recorded, flagged
 };
