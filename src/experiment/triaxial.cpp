@@ -725,6 +725,13 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
   auto record = [&](const StageState& s) {
     states += states_row(s);
     io::write_file_atomically(dir / "states.csv", [&](std::ostream& out) { out << states; });
+    const auto& chosen = config.output.snapshot_stages;
+    const bool snapshot = chosen.empty() || s.stage == 0 ||
+                          s.stage + 1 == static_cast<int>(t.stresses.size()) ||
+                          std::find(chosen.begin(), chosen.end(), s.stage) != chosen.end();
+    if (!snapshot) {
+      return;
+    }
     const std::string stem = fmt::format("stage-{:03d}", s.stage);
     write_particle_vtu(dir / "snapshots" / (stem + ".vtu"), *sim);
     write_membrane_vtu(dir / "snapshots" / ("membrane-" + stem + ".vtu"), *sim->membrane());

@@ -594,8 +594,21 @@ void read_triaxial(const toml::table& root, const std::string& file, RunConfig& 
 void read_output(const toml::table& t, const std::string& file, RunConfig& c) {
   const Section s(t, "output", file,
                   {"directory", "state_interval", "snapshot_interval", "checkpoint_interval",
-                   "progress_interval", "keep_checkpoints"});
+                   "progress_interval", "keep_checkpoints", "snapshot_stages"});
   auto& o = c.output;
+  if (const toml::node* n = s.find("snapshot_stages")) {
+    const auto* list = n->as_array();
+    if (list == nullptr) {
+      s.fail("snapshot_stages", *n, "an array of stage numbers >= 0 (triaxial runs)");
+    }
+    for (const auto& item : *list) {
+      const auto* v = item.as_integer();
+      if (v == nullptr || v->get() < 0) {
+        s.fail("snapshot_stages", item, "stage numbers: integers >= 0");
+      }
+      o.snapshot_stages.push_back(v->get());
+    }
+  }
   if (auto dir = s.string("directory", "a directory (relative to the config file)")) {
     if (dir->empty()) {
       s.fail("directory", *s.find("directory"), "a non-empty directory name");

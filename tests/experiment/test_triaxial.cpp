@@ -96,7 +96,11 @@ States read_states(const fs::path& path) {
 
 TEST(Triaxial, IsotropicStagesInEquilibriumWithTheStableColumns) {
   const fs::path dir = fresh("stages");
-  run(dir, config("start_stress = 1e5\nend_stress = 1e6\nstages = 2\n"));
+  // Snapshots at chosen stages: none listed here but the first and the last.
+  std::string text = config("start_stress = 1e5\nend_stress = 1e6\nstages = 2\n");
+  text.replace(text.find("[output]\n"), 9, "[output]\nsnapshot_stages = [7]\n");
+  run(dir, text);
+  EXPECT_FALSE(fs::exists(dir / "out/snapshots/stage-001.vtu")) << "stage 1 was not chosen";
   const States s = read_states(dir / "out/states.csv");
   const std::vector<std::string> stable{"stage", "sigma_axial", "sigma_radial", "p", "q", "v_total",
                                         "v_solid", "e", "n", "particles", "coordination",
@@ -125,7 +129,8 @@ TEST(Triaxial, IsotropicStagesInEquilibriumWithTheStableColumns) {
   // Compression: the voids ratio falls and the coordination rises.
   EXPECT_LT(s.at(2, "e"), s.at(0, "e"));
   EXPECT_GE(s.at(2, "coordination"), s.at(0, "coordination"));
-  for (const char* f : {"snapshots/stage-000.vtu", "snapshots/membrane-stage-002.vtu", "snapshots.pvd",
+  for (const char* f : {"snapshots/stage-000.vtu", "snapshots/stage-002.vtu",
+                        "snapshots/membrane-stage-002.vtu", "snapshots.pvd",
                         "membrane.pvd", "summary.json", "config.toml"}) {
     EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
   }

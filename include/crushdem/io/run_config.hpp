@@ -43,6 +43,9 @@ struct OutputSettings {
   std::optional<double> checkpoint_interval;
   double progress_interval = 10;  // [s of wall time] between progress lines; 0 = none
   int keep_checkpoints = 3;       // newest checkpoints kept; 0 = all
+  // Triaxial runs: the stages that get snapshots (empty: every stage); the first
+  // and the last are always written (the report draws them).
+  std::vector<std::int64_t> snapshot_stages;
 };
 
 // A triaxial-cell experiment (docs/triaxial.md): [cell], [sample], [protocol],
