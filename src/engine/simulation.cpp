@@ -320,6 +320,7 @@ void Simulation::update_neighbours() {
     z_ref_ = particles_.z;
     max_displacement2_ = 0;
     force_rebuild_ = false;
+    membrane_candidates_valid_ = false;  // rebuilt with the neighbour list (same skin)
   }
 }
 
@@ -709,14 +710,36 @@ void Simulation::membrane_forces() {
   const auto& m = *membrane_;
   const int threads = settings_.threads;
   membrane_loads_per_thread_.resize(static_cast<std::size_t>(threads));
-  const auto n = static_cast<std::int64_t>(p.size());
+  // Candidates, Verlet-style: the spheres within 2 skins of the membrane when
+  // the list was built. It is rebuilt with every neighbour-list rebuild and
+  // whenever the membrane's nodes may have moved skin/2 since. Every sphere is
+  // within skin/2 of its position at the last neighbour rebuild, so it has moved
+  // at most one skin since the list was built; with the membrane's skin/2 they
+  // cannot close a gap of 2 skins, so the contacts found are exactly those of a
+  // search over all spheres (the trajectory does not depend on the list).
+  const double skin = settings_.neighbour_skin;
+  if (!membrane_candidates_valid_ || membrane_travel_ > 0.5 * skin) {
+    membrane_candidates_.clear();
+    boundary::MembraneContactQuery query;
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      m.find_contacts({p.x[i], p.y[i], p.z[i]}, p.radius[i] + 2 * skin, query);
+      if (!query.contacts.empty()) {
+        membrane_candidates_.push_back(static_cast<std::uint32_t>(i));
+      }
+    }
+    membrane_candidates_valid_ = true;
+    membrane_travel_ = 0;
+  }
+  const auto n = static_cast<std::int64_t>(membrane_candidates_.size());
+  const std::uint32_t* candidates = membrane_candidates_.data();
 #pragma omp parallel num_threads(threads)
   {
     auto& loads = membrane_loads_per_thread_[static_cast<std::size_t>(omp_get_thread_num())];
     loads.clear();
     boundary::MembraneContactQuery query;
 #pragma omp for schedule(static)
-    for (std::int64_t i = 0; i < n; ++i) {
+    for (std::int64_t k = 0; k < n; ++k) {
+      const std::uint32_t i = candidates[k];
       const Vec3 centre{p.x[i], p.y[i], p.z[i]};
       m.find_contacts(centre, p.radius[i], query);
       for (const auto& c : query.contacts) {
@@ -835,6 +858,10 @@ void Simulation::servo_cell() {
   const double z_lo = bottom.point.z + bottom.velocity.z * dt_;
   const double z_hi = top.point.z + top.velocity.z * dt_;
   cell_state_.membrane = m.update(dt_, z_lo, z_hi, membrane_loads_);
+  // A bound on any node's travel: the fastest servo motion plus the axial
+  // stretch that follows the platens.
+  membrane_travel_ += (cell_state_.membrane.max_speed + std::abs(bottom.velocity.z) +
+                       std::abs(top.velocity.z)) * dt_;
 }
 
 void Simulation::set_contact_law(const contact::ContactLawSettings& law, const std::string& source) {

@@ -195,6 +195,9 @@ private:
   std::unique_ptr<boundary::Membrane> membrane_;
   std::vector<boundary::FacetLoad> membrane_loads_;
   std::vector<std::vector<boundary::FacetLoad>> membrane_loads_per_thread_;
+  std::vector<std::uint32_t> membrane_candidates_;  // slots within the skin of the membrane
+  bool membrane_candidates_valid_ = false;
+  double membrane_travel_ = 0;  // [m] bound on any node's travel since the candidates were built
   CellState cell_state_;
 };
 
