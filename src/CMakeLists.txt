@@ -1,9 +1,10 @@
-# One static library per module, in dependency order. Still to come: breakage/.
+# One static library per module, in dependency order (src/breakage: the rules; its engine integration comes with crushing).
 add_subdirectory(core)
 add_subdirectory(geometry)
 add_subdirectory(boundary)
 add_subdirectory(io)
 add_subdirectory(state)
+add_subdirectory(breakage)
 add_subdirectory(contact)
 add_subdirectory(engine)
 add_subdirectory(analysis)

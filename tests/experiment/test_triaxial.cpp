@@ -173,6 +173,32 @@ TEST(Triaxial, FrictionlessSampleUnloadsElastically) {
   EXPECT_NEAR(s.at(3, "e"), s.at(1, "e"), 0.1 * swing) << "the second loading repeats the first";
 }
 
+TEST(Triaxial, ClumpSampleReachesAnIsotropicStage) {
+  // 60 clumps, half of shape C (3 sub-spheres) and half of shape A (2), d_e = 2 mm:
+  // sample generation with random orientations, compaction and a stage at
+  // 0.3 MPa, as for spheres; sub-spheres of a clump never count as contacts.
+  const fs::path dir = fresh("clumps");
+  const fs::path shapes = fs::path(CRUSHDEM_SOURCE_DIR) / "examples" / "shapes";
+  std::string text = config("stresses = [1e5, 3e5]\n");
+  text.replace(text.find("[sample]\ncount = 110"), 20,
+               "[sample]\nshapes = [\"" + (shapes / "C.toml").string() + "\", \"" +
+                   (shapes / "A.toml").string() + "\"]\nfractions = [1, 1]\ncount = 60");
+  // (The low-friction compaction of clumps takes the full 400,000 steps here:
+  // the longest test of the suite, some 40 s.)
+  run(dir, text);
+  const States s = read_states(dir / "out/states.csv");
+  ASSERT_EQ(s.rows.size(), 2U);
+  EXPECT_EQ(s.at(1, "particles"), 60.0);
+  EXPECT_NEAR(s.at(1, "sigma_axial") / 3e5, 1, 0.01);
+  EXPECT_NEAR(s.at(1, "sigma_radial") / 3e5, 1, 0.01);
+  EXPECT_EQ(s.at(1, "converged"), 1.0);
+  EXPECT_GT(s.at(1, "coordination"), 4.0);  // clumps interlock: more contact points than spheres
+  const std::string summary = crushdem::test::read_text(dir / "out/summary.json");
+  EXPECT_NE(summary.find("\"clumps\": 60"), std::string::npos);
+  // The solid volume is the clumps' exact union volume: 60 x pi/6 d^3.
+  EXPECT_NEAR(s.at(1, "v_solid") / (60 * 3.14159265358979 / 6 * 8e-9), 1, 1e-9);
+}
+
 void expect_bad(const std::string& name, const std::string& text, const std::vector<std::string>& fragments) {
   const fs::path dir = fresh(name);
   try {

@@ -1,0 +1,6 @@
+add_library(crushdem_breakage STATIC
+  strength.cpp
+  splitting.cpp
+)
+target_link_libraries(crushdem_breakage PUBLIC crushdem_core crushdem_geometry crushdem_state
+                      PRIVATE crushdem_warnings)

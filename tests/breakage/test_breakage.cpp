@@ -1,0 +1,400 @@
+// Breakage rules (DESIGN.md section 3, docs/breakage.md): the Weibull strength
+// draw and the splitting of spheres, simple clumps and the clump-D cycle.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <numbers>
+#include <vector>
+
+#include "crushdem/breakage/splitting.hpp"
+#include "crushdem/breakage/strength.hpp"
+#include "crushdem/core/error.hpp"
+#include "crushdem/geometry/mass_properties.hpp"
+#include "crushdem/geometry/shape_template.hpp"
+#include "crushdem/state/clump_store.hpp"
+#include "crushdem/state/particle_store.hpp"
+
+namespace crushdem::breakage {
+namespace {
+
+const std::filesystem::path shapes_dir =
+    std::filesystem::path(CRUSHDEM_SOURCE_DIR) / "examples/shapes";
+
+// ---------------------------------------------------------------- strength
+
+TEST(WeibullSettings, ValidateNamesTheKey) {
+  EXPECT_NO_THROW(validate(WeibullSettings{}, "test.toml"));
+  auto key_of = [](const WeibullSettings& s) {
+    try {
+      validate(s, "test.toml");
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.source(), "test.toml");
+      return e.key();
+    }
+    return std::string("none");
+  };
+  WeibullSettings s;
+  s.modulus = 0;
+  EXPECT_EQ(key_of(s), "breakage.weibull_modulus");
+  s = {};
+  s.modulus = std::nan("");
+  EXPECT_EQ(key_of(s), "breakage.weibull_modulus");
+  s = {};
+  s.q0_ref = -1;
+  EXPECT_EQ(key_of(s), "breakage.q0");
+  s = {};
+  s.q0_ref = HUGE_VAL;
+  EXPECT_EQ(key_of(s), "breakage.q0");
+  s = {};
+  s.d_ref = 0;
+  EXPECT_EQ(key_of(s), "breakage.d_ref");
+}
+
+TEST(Strength, CharacteristicStrengthAndSizeEffect) {
+  const WeibullSettings s;
+  EXPECT_DOUBLE_EQ(characteristic_strength(s, s.d_ref), s.q0_ref);
+  EXPECT_NEAR(characteristic_strength(s, 0.5 * s.d_ref) / s.q0_ref, std::pow(2.0, 3.0 / s.modulus),
+              1e-14);
+  EXPECT_NEAR(survival_probability(s, s.q0_ref, s.d_ref), std::exp(-1.0), 1e-15);
+  EXPECT_DOUBLE_EQ(survival_probability(s, 0, s.d_ref), 1.0);
+}
+
+TEST(Strength, DeterministicCounterBasedDraw) {
+  const WeibullSettings s;
+  EXPECT_EQ(strength_of(s, 42, 7, 1e-3), strength_of(s, 42, 7, 1e-3));
+  EXPECT_NE(strength_of(s, 42, 7, 1e-3), strength_of(s, 42, 8, 1e-3));
+  EXPECT_NE(strength_of(s, 42, 7, 1e-3), strength_of(s, 43, 7, 1e-3));
+  // (seed, id) pairs with equal seed ^ id do not collide.
+  EXPECT_NE(strength_uniform(1, 2), strength_uniform(2, 1));
+  EXPECT_NE(strength_uniform(0, 3), strength_uniform(3, 0));
+  for (std::uint64_t id = 0; id < 100000; ++id) {
+    const double u = strength_uniform(9, id);
+    ASSERT_GT(u, 0.0);
+    ASSERT_LE(u, 1.0);
+  }
+}
+
+std::vector<double> draws(const WeibullSettings& s, std::uint64_t seed, std::uint64_t first_id,
+                          std::size_t count, double diameter) {
+  std::vector<double> q(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    q[i] = strength_of(s, seed, first_id + i, diameter);
+  }
+  return q;
+}
+
+double mean(const std::vector<double>& v) {
+  double sum = 0;
+  for (double x : v) {
+    sum += x;
+  }
+  return sum / static_cast<double>(v.size());
+}
+
+constexpr std::size_t draw_count = 200000;
+
+TEST(Strength, MeanIsQ0TimesGamma) {
+  const WeibullSettings s;
+  const double expected = s.q0_ref * std::tgamma(1 + 1 / s.modulus);
+  const double m = mean(draws(s, 2013, 0, draw_count, s.d_ref));
+  EXPECT_NEAR(m / expected, 1.0, 0.005);
+}
+
+TEST(Strength, SurvivalAtQ0IsOneOverE) {
+  const WeibullSettings s;
+  const auto q = draws(s, 2018, 0, draw_count, s.d_ref);
+  const auto survivors = std::count_if(q.begin(), q.end(), [&](double x) { return x > s.q0_ref; });
+  const double fraction = static_cast<double>(survivors) / static_cast<double>(draw_count);
+  // Relative to exp(-1), 0.5 %; the sampling error is 0.29 % (1 sigma).
+  EXPECT_NEAR(fraction / std::exp(-1.0), 1.0, 0.005);
+}
+
+TEST(Strength, SizeEffectOfTheMean) {
+  const WeibullSettings s;
+  const double d = 1.5e-3;
+  // Independent ids for the two sizes: a statistical check, not an identity.
+  const double big = mean(draws(s, 77, 0, draw_count, d));
+  const double small = mean(draws(s, 77, draw_count, draw_count, 0.5 * d));
+  EXPECT_NEAR((small / big) / std::pow(2.0, 3.0 / s.modulus), 1.0, 0.01);
+}
+
+TEST(Strength, CdfAtFiveQuantiles) {
+  for (const double modulus : {3.3, 1.5, 10.0}) {
+    WeibullSettings s;
+    s.modulus = modulus;
+    const double d = 0.7e-3;
+    auto q = draws(s, 5, 1000, draw_count, d);
+    std::sort(q.begin(), q.end());
+    const double q0 = characteristic_strength(s, d);
+    for (const double p : {0.1, 0.25, 0.5, 0.75, 0.9}) {
+      const double qp = q0 * std::pow(-std::log(1 - p), 1 / modulus);  // F(qp) = p
+      const auto below = std::upper_bound(q.begin(), q.end(), qp) - q.begin();
+      EXPECT_NEAR(static_cast<double>(below) / static_cast<double>(draw_count), p, 0.01)
+          << "m = " << modulus << ", p = " << p;
+    }
+  }
+}
+
+// ---------------------------------------------------------------- spheres
+
+double relative(const Vec3& a, const Vec3& b, double scale) { return norm(a - b) / scale; }
+
+TEST(SplitSphere, GeometryConservationAndEnergy) {
+  SphereParent parent;
+  parent.position = {0.1, -0.2, 0.3};
+  parent.velocity = {1, 2, -3};
+  parent.angular_velocity = {100, -50, 30};
+  parent.radius = 1e-3;
+  parent.density = 2650;
+  const Vec3 n{1.0 / 3, 2.0 / 3, 2.0 / 3};
+  const auto split = split_sphere(parent, 7.0 * n);  // any length
+
+  const double rf = parent.radius * std::cbrt(0.5);
+  const double a = parent.radius - rf;
+  EXPECT_NEAR(split.offset, a, 1e-15);
+  EXPECT_NEAR(split.overlap, 2 * rf - 2 * a, 1e-15);
+  EXPECT_NEAR(split.overlap / parent.radius, 4 * std::cbrt(0.5) - 2, 1e-12);
+  for (int k = 0; k < 2; ++k) {
+    const auto& f = split.fragments[k];
+    EXPECT_NEAR(f.radius, rf, 1e-16);
+    EXPECT_EQ(f.density, parent.density);
+    const Vec3 d = Vec3{f.x, f.y, f.z} - parent.position;
+    EXPECT_NEAR(norm(d), a, 1e-15);
+    EXPECT_NEAR(dot(d, n), k == 0 ? a : -a, 1e-15);  // on the line along n
+    // Inside the parent, touching its surface.
+    EXPECT_LE(norm(d) + f.radius, parent.radius * (1 + 1e-12));
+    EXPECT_NEAR(norm(d) + f.radius, parent.radius, 1e-15);
+    EXPECT_EQ(norm(Vec3{f.wx, f.wy, f.wz} - parent.angular_velocity), 0.0);
+  }
+  // Symmetric about the parent's centre.
+  const auto& f0 = split.fragments[0];
+  const auto& f1 = split.fragments[1];
+  EXPECT_LT(relative(0.5 * (Vec3{f0.x, f0.y, f0.z} + Vec3{f1.x, f1.y, f1.z}), parent.position, a),
+            1e-12);
+
+  const auto& b = split.balance;
+  EXPECT_NEAR(b.mass_after / b.mass_before, 1.0, 1e-12);
+  EXPECT_NEAR(b.mass_before, parent.density * 4.0 / 3 * std::numbers::pi * 1e-9, 1e-20);
+  EXPECT_LT(relative(b.momentum_after, b.momentum_before, norm(b.momentum_before)), 1e-12);
+
+  // Rotational KE: the fragments' spins about their own centres plus their
+  // orbital motion w x d: Delta = m/2 |w x d|^2 + (1/5) m (r_f^2 - r^2) |w|^2.
+  const double m = b.mass_before;
+  const Vec3& w = parent.angular_velocity;
+  const Vec3 wd = cross(w, n * a);
+  const double expected_delta =
+      0.5 * m * dot(wd, wd) + 0.2 * m * (rf * rf - parent.radius * parent.radius) * dot(w, w);
+  EXPECT_NEAR((b.kinetic_energy_after - b.kinetic_energy_before) / expected_delta, 1.0, 1e-9);
+  EXPECT_LT(b.kinetic_energy_after, b.kinetic_energy_before);  // for this w and n
+  const double translational = 0.5 * m * dot(parent.velocity, parent.velocity);
+  const double rotational = 0.2 * m * parent.radius * parent.radius * dot(w, w);
+  EXPECT_NEAR(b.kinetic_energy_before, translational + rotational, 1e-12 * translational);
+}
+
+TEST(SplitSphere, NoSpinKeepsKineticEnergy) {
+  SphereParent parent;
+  parent.velocity = {0.3, -0.1, 0.2};
+  parent.radius = 2e-3;
+  parent.density = 2650;
+  const auto split = split_sphere(parent, {0, 0, -1});
+  EXPECT_NEAR(split.balance.kinetic_energy_after / split.balance.kinetic_energy_before, 1.0, 1e-12);
+}
+
+// ---------------------------------------------------------------- clumps
+
+struct ShapeSet {
+  state::ClumpStore clumps;
+  state::ParticleStore elements;
+  ShapeSet() {
+    for (const char* name : {"sphere", "A", "C"}) {
+      clumps.shapes.push_back(
+          geometry::load_shape_template(shapes_dir / (std::string(name) + ".toml")));
+    }
+    for (auto& shape : geometry::load_shape_cycle(shapes_dir / "D1.toml")) {
+      clumps.shapes.push_back(std::move(shape));
+    }
+  }
+  [[nodiscard]] std::uint32_t index(const std::string& name) const {
+    for (std::uint32_t i = 0; i < clumps.shapes.size(); ++i) {
+      if (clumps.shapes[i].name() == name) {
+        return i;
+      }
+    }
+    ADD_FAILURE() << "no shape " << name;
+    return 0;
+  }
+};
+
+state::ClumpInit make_parent(std::uint32_t shape, double diameter) {
+  state::ClumpInit p;
+  p.shape = shape;
+  p.diameter = diameter;
+  p.density = 2650;
+  p.position = {0.01, 0.02, -0.03};
+  p.orientation = Quaternion::from_axis_angle(Vec3{1, -2, 2} * (1.0 / 3), 0.7);
+  p.velocity = {0.2, -0.4, 0.1};
+  p.angular_velocity = {30, 20, -40};
+  return p;
+}
+
+// World sub-spheres of a body.
+std::vector<geometry::SubSphere> world_spheres(const std::vector<geometry::ShapeTemplate>& shapes,
+                                               const state::ClumpInit& body) {
+  const auto& shape = shapes[body.shape];
+  const double scale = body.diameter / shape.equivalent_diameter();
+  const Quaternion q = body.orientation.normalized();
+  std::vector<geometry::SubSphere> out;
+  for (const auto& s : shape.spheres()) {
+    out.push_back({body.position + q.rotate(s.centre * scale), s.radius * scale});
+  }
+  return out;
+}
+
+// Checks common to all shapes; returns the split.
+ClumpSplit check_split(ShapeSet& setup, const state::ClumpInit& parent_init, const Vec3& n,
+                       double inside_tolerance) {
+  const auto c = setup.clumps.add(parent_init, setup.elements);
+  const auto parent = clump_parent(setup.clumps, c);
+  EXPECT_NEAR(parent.density / parent_init.density, 1.0, 1e-14);
+  const auto split = split_clump(setup.clumps.shapes, parent, n);
+  const auto& shapes = setup.clumps.shapes;
+  const auto& shape = shapes[parent.shape];
+  const double bounding = shape.bounding_radius() * parent.diameter / shape.equivalent_diameter();
+
+  // Mass (volume) and momentum, as the store sees them.
+  const double parent_volume = setup.clumps.volume[c];
+  const double parent_mass = setup.clumps.mass[c];
+  const Vec3 parent_momentum = parent_mass * parent.velocity;
+  double volume = 0, mass = 0;
+  Vec3 momentum;
+  for (const auto& f : split.fragments) {
+    EXPECT_NEAR(f.diameter / parent.diameter, std::cbrt(0.5), 1e-14);
+    const auto fc = setup.clumps.add(f, setup.elements);
+    volume += setup.clumps.volume[fc];
+    mass += setup.clumps.mass[fc];
+    momentum +=
+        setup.clumps.mass[fc] * Vec3{setup.clumps.vx[fc], setup.clumps.vy[fc], setup.clumps.vz[fc]};
+  }
+  EXPECT_NEAR(volume / parent_volume, 1.0, 1e-12);
+  EXPECT_NEAR(mass / parent_mass, 1.0, 1e-12);
+  const double p_scale =
+      parent_mass * (norm(parent.velocity) + norm(parent.angular_velocity) * bounding);
+  EXPECT_LT(norm(momentum - parent_momentum) / p_scale, 1e-12);
+  EXPECT_NEAR(split.balance.mass_after / split.balance.mass_before, 1.0, 1e-12);
+  EXPECT_LT(norm(split.balance.momentum_after - split.balance.momentum_before) / p_scale, 1e-12);
+
+  // Symmetric about the parent's centre of mass.
+  const auto& f0 = split.fragments[0];
+  const auto& f1 = split.fragments[1];
+  EXPECT_LT(norm(0.5 * (f0.position + f1.position) - parent.position) / parent.diameter, 1e-12);
+  EXPECT_LT(norm(f0.position - parent.position - split.offset) / parent.diameter, 1e-14);
+
+  // Every fragment sub-sphere inside the parent's bounding sphere.
+  double worst = -1;
+  for (const auto& f : split.fragments) {
+    for (const auto& s : world_spheres(shapes, f)) {
+      worst = std::max(worst, (norm(s.centre - parent.position) + s.radius) / bounding - 1);
+    }
+    EXPECT_EQ(norm(f.angular_velocity - parent.angular_velocity), 0.0);
+    EXPECT_LT(norm(f.velocity - parent.velocity -
+                   cross(parent.angular_velocity, f.position - parent.position)) /
+                  p_scale * parent_mass,
+              1e-12);
+  }
+  EXPECT_LE(worst, inside_tolerance) << shape.name();
+  testing::Test::RecordProperty("bounding_excess_" + shape.name(), std::to_string(worst));
+  return split;
+}
+
+TEST(SplitClump, SimpleShapesSphereAC) {
+  ShapeSet setup;
+  const Vec3 n = Vec3{2, -1, 2} * (1.0 / 3);
+  for (const char* name : {"sphere", "A", "C"}) {
+    const auto parent = make_parent(setup.index(name), 2e-3);
+    const auto split = check_split(setup, parent, n, 1e-12);
+    const double bounding = setup.clumps.shapes[parent.shape].bounding_radius() * 2e-3 /
+                            setup.clumps.shapes[parent.shape].equivalent_diameter();
+    for (const auto& f : split.fragments) {
+      EXPECT_EQ(f.shape, parent.shape);
+      EXPECT_EQ(f.orientation.w, parent.orientation.normalized().w);
+    }
+    // Along n, at a = R (1 - 2^(-1/3)).
+    EXPECT_NEAR(dot(split.offset, n), bounding * (1 - std::cbrt(0.5)), 1e-15);
+    EXPECT_NEAR(norm(split.offset), bounding * (1 - std::cbrt(0.5)), 1e-15);
+  }
+}
+
+TEST(SplitClump, SphereTemplateMatchesSplitSphere) {
+  ShapeSet setup;
+  const auto parent = make_parent(setup.index("sphere"), 2e-3);
+  const auto clump_split = split_clump(setup.clumps.shapes, parent, {0, 1, 0});
+  SphereParent sp{parent.position, parent.velocity, parent.angular_velocity, 1e-3, parent.density};
+  const auto sphere_split = split_sphere(sp, {0, 1, 0});
+  EXPECT_NEAR(clump_split.fragments[0].position.y, sphere_split.fragments[0].y, 1e-15);
+  EXPECT_NEAR(clump_split.balance.kinetic_energy_after / sphere_split.balance.kinetic_energy_after,
+              1.0, 1e-12);
+}
+
+TEST(SplitClump, DCycleD1D2D3D1) {
+  ShapeSet setup;
+  auto parent = make_parent(setup.index("D1"), 2e-3);
+  const auto& shapes = setup.clumps.shapes;
+  const std::array<const char*, 3> expected_next = {"D2", "D3", "D1"};
+  for (int generation = 0; generation < 3; ++generation) {
+    const auto& shape = shapes[parent.shape];
+    // The cut plane is the shape's: n must not matter.
+    // NOT inside the parent's bounding sphere: the fragments' sub-spheres fill
+    // the corners of the half boxes, which coincide with the parent box's
+    // corners, further out than the parent's own rounded corners. Measured
+    // excess over the parent's bounding radius: 8.61 % (D1 -> D2), 1.42 %
+    // (D2 -> D3), 5.18 % (D3 -> D1); pinned here so a change shows up
+    // (docs/breakage.md, "Clump D").
+    const std::array<double, 3> excess = {0.0862, 0.0143, 0.0519};
+    const auto split = check_split(setup, parent, {1, 0, 0}, excess[generation]);
+    const auto other = split_clump(shapes, parent, {0.3, -0.4, 0.5});
+    EXPECT_EQ(norm(other.fragments[0].position - split.fragments[0].position), 0.0);
+
+    const auto next = setup.index(expected_next[generation]);
+    const auto cycle = geometry::cycle_split(shape, shapes[next]);
+    const Quaternion qp = parent.orientation.normalized();
+    const double scale = parent.diameter / shape.equivalent_diameter();
+    for (int k = 0; k < 2; ++k) {
+      const auto& f = split.fragments[k];
+      EXPECT_EQ(f.shape, next);
+      // Position: the placement's centre, in the world.
+      EXPECT_LT(norm(f.position - parent.position - qp.rotate(cycle.fragments[k].centre * scale)) /
+                    parent.diameter,
+                1e-14);
+      // Orientation: parent o placement rotation (compare the rotated axes).
+      const auto& r = cycle.fragments[k].rotation;
+      for (int j = 0; j < 3; ++j) {
+        const Vec3 e{j == 0 ? 1.0 : 0.0, j == 1 ? 1.0 : 0.0, j == 2 ? 1.0 : 0.0};
+        const Vec3 in_parent{r[0][j], r[1][j], r[2][j]};  // R e_j
+        EXPECT_LT(norm(f.orientation.rotate(e) - qp.rotate(in_parent)), 1e-12);
+      }
+      // Union volume of the placed fragment = half the parent's (quadrature).
+      const auto parent_union = geometry::union_mass_properties(world_spheres(shapes, parent));
+      const auto fragment_union = geometry::union_mass_properties(world_spheres(shapes, f));
+      EXPECT_NEAR(fragment_union.volume / (0.5 * parent_union.volume), 1.0, 1e-9);
+      EXPECT_LT(norm(fragment_union.centre_of_mass - f.position) / f.diameter, 1e-9);
+    }
+    parent = split.fragments[1];
+  }
+  // Three halvings: the same shape at half the size.
+  EXPECT_EQ(shapes[parent.shape].name(), "D1");
+  EXPECT_NEAR(parent.diameter / 2e-3, 0.5, 1e-14);
+}
+
+TEST(SplitClump, MissingCycleShapeIsAnInputError) {
+  std::vector<geometry::ShapeTemplate> shapes;
+  shapes.push_back(geometry::load_shape_template(shapes_dir / "D1.toml"));
+  const auto parent = make_parent(0, 2e-3);
+  EXPECT_THROW((void)split_clump(shapes, parent, {1, 0, 0}), InputError);
+}
+
+}  // namespace
+}  // namespace crushdem::breakage
