@@ -46,6 +46,43 @@ Vec3 vector3(const nlohmann::json& j, const std::string& source, const std::stri
   return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
 }
 
+// The keys every case's JSON line has (the peer drivers' interface); n is
+// the number of bodies the throughput counts.
+struct FinalMotion {
+  double max_speed;  // [m/s]
+  double max_z;      // [m]
+  double mean_z;     // [m]
+};
+nlohmann::json common_json(const engine::Simulation& sim, const std::filesystem::path& dir,
+                           std::uint64_t steps, int threads, double loop_s, double process_s,
+                           std::size_t n, const FinalMotion& motion) {
+  nlohmann::json stages;
+  for (int k = 0; k < static_cast<int>(engine::Stage::count); ++k) {
+    stages[engine::stage_name(static_cast<engine::Stage>(k))] = sim.stage_times().seconds[k];
+  }
+  return {
+      {"engine", "crushdem"},
+      {"case", dir.filename().empty() ? dir.parent_path().filename().string() : dir.filename().string()},
+      {"n", n},
+      {"steps", steps},
+      {"dt", sim.timestep()},
+      {"threads", threads},
+      {"wall_s", loop_s},
+      {"process_s", process_s},
+      {"particle_steps_per_s", static_cast<double>(n) * static_cast<double>(steps) / loop_s},
+      {"contacts_end", sim.contact_count()},
+      {"wall_contacts_end", sim.wall_contact_count()},
+      {"kinetic_energy_end", sim.translational_kinetic_energy()},
+      {"max_speed_end", motion.max_speed},
+      {"max_z_end", motion.max_z},
+      {"mean_z_end", motion.mean_z},
+      {"floor_force_end", -sim.wall_force(0).z},
+      {"neighbour_builds", sim.broad_phase().builds()},
+      {"candidate_pairs", sim.pair_contacts().size()},
+      {"stage_s", stages},
+  };
+}
+
 // A clump case (format demcase-clumps-1, ../shared/bench/peers/README.md): rods
 // of 3 collinear sub-spheres given by their settled sub-sphere centres. Each body
 // is the case's rod template, oriented along its own rod axis, with the case's
@@ -168,36 +205,13 @@ void run_clumps(const BenchCaseOptions& o, const nlohmann::json& c, const engine
   }
   const double process_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - process_start).count();
-  nlohmann::json stages;
-  for (int k = 0; k < static_cast<int>(engine::Stage::count); ++k) {
-    stages[engine::stage_name(static_cast<engine::Stage>(k))] = sim.stage_times().seconds[k];
-  }
   const double ns = static_cast<double>(sim.particles().size());
-  const nlohmann::json out = {
-      {"engine", "crushdem"},
-      {"case", dir.filename().empty() ? dir.parent_path().filename().string() : dir.filename().string()},
-      {"n", nb},
-      {"bodies", nb},
-      {"spheres", sim.particles().size()},
-      {"steps", steps},
-      {"dt", sim.timestep()},
-      {"threads", o.threads},
-      {"wall_s", loop_s},
-      {"process_s", process_s},
-      {"particle_steps_per_s", static_cast<double>(nb) * static_cast<double>(steps) / loop_s},
-      {"sphere_steps_per_s", ns * static_cast<double>(steps) / loop_s},
-      {"contacts_end", sim.contact_count()},
-      {"body_pair_contacts_end", body_pairs.size()},
-      {"wall_contacts_end", sim.wall_contact_count()},
-      {"kinetic_energy_end", sim.translational_kinetic_energy()},
-      {"max_speed_end", max_speed},
-      {"max_z_end", max_z},
-      {"mean_z_end", mean_z},
-      {"floor_force_end", -sim.wall_force(0).z},
-      {"neighbour_builds", sim.broad_phase().builds()},
-      {"candidate_pairs", sim.pair_contacts().size()},
-      {"stage_s", stages},
-  };
+  nlohmann::json out = common_json(sim, dir, steps, o.threads, loop_s, process_s, nb,
+                                   {max_speed, max_z, mean_z});
+  out["bodies"] = nb;
+  out["spheres"] = sim.particles().size();
+  out["sphere_steps_per_s"] = ns * static_cast<double>(steps) / loop_s;
+  out["body_pair_contacts_end"] = body_pairs.size();
   std::cout << out.dump() << std::endl;
 }
 
@@ -299,32 +313,9 @@ void run(const BenchCaseOptions& o) {
   }
   const double process_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - process_start).count();
-  nlohmann::json stages;
-  for (int k = 0; k < static_cast<int>(engine::Stage::count); ++k) {
-    stages[engine::stage_name(static_cast<engine::Stage>(k))] = sim.stage_times().seconds[k];
-  }
-  const nlohmann::json out = {
-      {"engine", "crushdem"},
-      {"case", dir.filename().empty() ? dir.parent_path().filename().string() : dir.filename().string()},
-      {"n", p.size()},
-      {"steps", steps},
-      {"dt", sim.timestep()},
-      {"threads", o.threads},
-      {"wall_s", loop_s},
-      {"process_s", process_s},
-      {"particle_steps_per_s", static_cast<double>(p.size()) * static_cast<double>(steps) / loop_s},
-      {"contacts_end", sim.contact_count()},
-      {"wall_contacts_end", sim.wall_contact_count()},
-      {"max_overlap_rel_dmin", max_overlap / d_min},
-      {"kinetic_energy_end", sim.translational_kinetic_energy()},
-      {"max_speed_end", max_speed},
-      {"max_z_end", max_z},
-      {"mean_z_end", mean_z},
-      {"floor_force_end", -sim.wall_force(0).z},
-      {"neighbour_builds", sim.broad_phase().builds()},
-      {"candidate_pairs", sim.pair_contacts().size()},
-      {"stage_s", stages},
-  };
+  nlohmann::json out = common_json(sim, dir, steps, o.threads, loop_s, process_s, p.size(),
+                                   {max_speed, max_z, mean_z});
+  out["max_overlap_rel_dmin"] = max_overlap / d_min;
   std::cout << out.dump() << std::endl;
 }
 

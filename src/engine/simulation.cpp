@@ -429,10 +429,7 @@ void Simulation::kick_drift_and_clear(double half_dt) {
     p.fx[i] = p.fy[i] = p.fz[i] = 0;
     p.tx[i] = p.ty[i] = p.tz[i] = 0;
     if (track) {
-      const double dx = p.x[i] - x_ref_[i];
-      const double dy = p.y[i] - y_ref_[i];
-      const double dz = p.z[i] - z_ref_[i];
-      max_d2 = std::max(max_d2, dx * dx + dy * dy + dz * dz);
+      max_d2 = std::max(max_d2, squared_displacement(static_cast<std::size_t>(i)));
     }
   }
   max_displacement2_ = max_d2;
@@ -640,10 +637,7 @@ void Simulation::move_clumps(double half_dt) {
       p.wy[e] = w.y;
       p.wz[e] = w.z;
       if (track) {
-        const double dx = p.x[e] - x_ref_[e];
-        const double dy = p.y[e] - y_ref_[e];
-        const double dz = p.z[e] - z_ref_[e];
-        max_d2 = std::max(max_d2, dx * dx + dy * dy + dz * dz);
+        max_d2 = std::max(max_d2, squared_displacement(e));
       }
     }
   }

@@ -170,6 +170,13 @@ private:
   void sum_clump_forces_and_kick(double half_dt);
   void apply_density_scaling();
   void membrane_forces();
+  // Squared displacement of slot i since the last neighbour rebuild [m^2].
+  [[nodiscard]] double squared_displacement(std::size_t i) const {
+    const double dx = particles_.x[i] - x_ref_[i];
+    const double dy = particles_.y[i] - y_ref_[i];
+    const double dz = particles_.z[i] - z_ref_[i];
+    return dx * dx + dy * dy + dz * dz;
+  }
   void servo_cell();
   void check_leaks() const;
   void sort_spatially();
