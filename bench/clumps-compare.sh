@@ -4,7 +4,8 @@
 #   bench/clumps-compare.sh [REPEAT] [STEPS] [CASE]
 #     REPEAT  runs per engine, interleaved (default 3)
 #     STEPS   steps per run (default 2000; the case's own is 10000, about 4 minutes of YADE each)
-#     CASE    case name under ../shared/bench/peers/cases (default clumps-bed-5k)
+#     CASE    case name under ../shared/bench/peers/cases (default clumps-bed-5k), or
+#             clumps-bed-10k: that bed tiled twice (bench/make-clumps-10k.py), or a case directory
 #
 # Needs YADE from Debian (`apt-get install yade`; installed here if missing).
 # Each repetition runs YADE -j1 (the peers' run_yade_clumps.sh), then crushdem on
@@ -29,7 +30,14 @@ mkdir -p "$out"
 results="$out/results.jsonl"
 : >"$results"
 echo "clumps-compare: results in $results ($(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg))" >&2
-case_dir="$peers/cases/$case_name"
+if [[ -d $case_name ]]; then
+  case_dir="$(cd "$case_name" && pwd)"
+elif [[ $case_name == clumps-bed-10k ]]; then
+  case_dir="$out/cases/clumps-bed-10k"
+  /usr/bin/python3 "$root/bench/make-clumps-10k.py" "$case_dir" >&2
+else
+  case_dir="$peers/cases/$case_name"
+fi
 for ((k = 0; k < repeat; k++)); do
   PEERBENCH_TMP="$out/tmp" "$peers/run_yade_clumps.sh" "$case_dir" "$steps" |
     /usr/bin/python3 -c "import json,sys; j=json.loads(sys.stdin.read()); j['threads']=1; print(json.dumps(j))" >>"$results"
