@@ -47,68 +47,10 @@ double mid_step_velocity(double v_end, double force, double a, double alpha) {
 void append_pair_forces(const engine::Simulation& sim, std::vector<ContactForce>& out) {
   const auto& p = sim.particles();
   const auto& pairs = sim.pair_contacts();
-  std::vector<std::size_t> touching;
-  for (std::size_t k = 0; k < pairs.size(); ++k) {
-    if (pairs.touching(k)) {
-      touching.push_back(k);
-    }
-  }
-  const std::size_t m = touching.size();
-  if (m == 0) {
-    return;
-  }
-  // Each touching pair gets its own two scratch spheres, so that the force on
-  // scratch sphere 2q is that one contact's force on i (as in diagnostics.cpp).
-  state::ParticleStore scratch;
-  for (auto* a : {&scratch.x, &scratch.y, &scratch.z, &scratch.vx, &scratch.vy, &scratch.vz,
-                  &scratch.wx, &scratch.wy, &scratch.wz, &scratch.fx, &scratch.fy, &scratch.fz,
-                  &scratch.tx, &scratch.ty, &scratch.tz, &scratch.radius, &scratch.mass}) {
-    a->assign(2 * m, 0.0);
-  }
-  contact::PairContacts scratch_pairs;
-  scratch_pairs.stamp = 1;
-  const double half_dt = 0.5 * sim.timestep();
-  const double alpha = sim.settings().local_damping;
-  for (std::size_t q = 0; q < m; ++q) {
-    const std::size_t k = touching[q];
-    const std::uint32_t ends[2] = {pairs.i[k], pairs.j[k]};
-    for (std::size_t e = 0; e < 2; ++e) {
-      const std::uint32_t s = ends[e];
-      const std::size_t t = 2 * q + e;
-      scratch.x[t] = p.x[s];
-      scratch.y[t] = p.y[s];
-      scratch.z[t] = p.z[s];
-      if (p.clump[s] == state::ParticleStore::no_clump) {
-        const double a = half_dt * p.inv_inertial_mass[s];
-        scratch.vx[t] = mid_step_velocity(p.vx[s], p.fx[s], a, alpha);
-        scratch.vy[t] = mid_step_velocity(p.vy[s], p.fy[s], a, alpha);
-        scratch.vz[t] = mid_step_velocity(p.vz[s], p.fz[s], a, alpha);
-      } else {  // a sub-sphere keeps the rigid-body velocity move_clumps gave it
-        scratch.vx[t] = p.vx[s];
-        scratch.vy[t] = p.vy[s];
-        scratch.vz[t] = p.vz[s];
-      }
-      // The angular velocity enters only v_t, which dt = 0 multiplies away.
-      scratch.wx[t] = p.wx[s];
-      scratch.wy[t] = p.wy[s];
-      scratch.wz[t] = p.wz[s];
-      scratch.radius[t] = p.radius[s];
-      scratch.mass[t] = p.mass[s];
-    }
-    scratch_pairs.i.push_back(static_cast<std::uint32_t>(2 * q));
-    scratch_pairs.j.push_back(static_cast<std::uint32_t>(2 * q + 1));
-    scratch_pairs.key_i.push_back(pairs.key_i[k]);
-    scratch_pairs.key_j.push_back(pairs.key_j[k]);
-    scratch_pairs.sx.push_back(pairs.sx[k]);
-    scratch_pairs.sy.push_back(pairs.sy[k]);
-    scratch_pairs.sz.push_back(pairs.sz[k]);
-    scratch_pairs.contact_stamp.push_back(scratch_pairs.stamp);  // "touched before": spring kept
-  }
   const auto kernel = contact::make_contact_kernel(sim.settings().contact);
-  kernel->pair_forces(scratch, scratch_pairs, 0.0, 1);
-
-  for (std::size_t q = 0; q < m; ++q) {
-    const std::size_t k = touching[q];
+  const TouchingPairForces evaluated = touching_pair_forces(sim, *kernel, /*mid_step_velocities=*/true);
+  for (std::size_t q = 0; q < evaluated.pair.size(); ++q) {
+    const std::size_t k = evaluated.pair[q];
     const std::uint32_t a = pairs.i[k];
     const std::uint32_t b = pairs.j[k];
     const Vec3 xa{p.x[a], p.y[a], p.z[a]};
@@ -116,8 +58,7 @@ void append_pair_forces(const engine::Simulation& sim, std::vector<ContactForce>
     const double dist = norm(d);
     const double overlap = p.radius[a] + p.radius[b] - dist;
     const Vec3 point = xa + ((p.radius[a] - 0.5 * overlap) / dist) * d;
-    const std::size_t t = 2 * q;
-    out.push_back({ContactKind::pair, a, b, point, {scratch.fx[t], scratch.fy[t], scratch.fz[t]}});
+    out.push_back({ContactKind::pair, a, b, point, evaluated.force[q]});
   }
 }
 
@@ -245,6 +186,76 @@ Matrix3 stress_from_moment(const Matrix3& m, double volume) {
 }
 
 }  // namespace
+
+TouchingPairForces touching_pair_forces(const engine::Simulation& sim,
+                                        const contact::ContactKernel& kernel,
+                                        bool mid_step_velocities) {
+  const auto& p = sim.particles();
+  const auto& pairs = sim.pair_contacts();
+  TouchingPairForces out;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (pairs.touching(k)) {
+      out.pair.push_back(k);
+    }
+  }
+  const std::size_t m = out.pair.size();
+  if (m == 0) {
+    return out;
+  }
+  // Each touching pair gets its own two scratch spheres, so that the force on
+  // scratch sphere 2q is that one contact's force on i.
+  state::ParticleStore scratch;
+  for (auto* a : {&scratch.x, &scratch.y, &scratch.z, &scratch.vx, &scratch.vy, &scratch.vz,
+                  &scratch.wx, &scratch.wy, &scratch.wz, &scratch.fx, &scratch.fy, &scratch.fz,
+                  &scratch.tx, &scratch.ty, &scratch.tz, &scratch.radius, &scratch.mass}) {
+    a->assign(2 * m, 0.0);
+  }
+  contact::PairContacts scratch_pairs;
+  scratch_pairs.stamp = 1;
+  const double half_dt = 0.5 * sim.timestep();
+  const double alpha = sim.settings().local_damping;
+  for (std::size_t q = 0; q < m; ++q) {
+    const std::size_t k = out.pair[q];
+    const std::uint32_t ends[2] = {pairs.i[k], pairs.j[k]};
+    for (std::size_t e = 0; e < 2; ++e) {
+      const std::uint32_t s = ends[e];
+      const std::size_t t = 2 * q + e;
+      scratch.x[t] = p.x[s];
+      scratch.y[t] = p.y[s];
+      scratch.z[t] = p.z[s];
+      if (mid_step_velocities && p.clump[s] == state::ParticleStore::no_clump) {
+        const double a = half_dt * p.inv_inertial_mass[s];
+        scratch.vx[t] = mid_step_velocity(p.vx[s], p.fx[s], a, alpha);
+        scratch.vy[t] = mid_step_velocity(p.vy[s], p.fy[s], a, alpha);
+        scratch.vz[t] = mid_step_velocity(p.vz[s], p.fz[s], a, alpha);
+      } else {  // as stored (a sub-sphere keeps the rigid-body velocity move_clumps gave it)
+        scratch.vx[t] = p.vx[s];
+        scratch.vy[t] = p.vy[s];
+        scratch.vz[t] = p.vz[s];
+      }
+      // The angular velocity enters only v_t, which dt = 0 multiplies away.
+      scratch.wx[t] = p.wx[s];
+      scratch.wy[t] = p.wy[s];
+      scratch.wz[t] = p.wz[s];
+      scratch.radius[t] = p.radius[s];
+      scratch.mass[t] = p.mass[s];
+    }
+    scratch_pairs.i.push_back(static_cast<std::uint32_t>(2 * q));
+    scratch_pairs.j.push_back(static_cast<std::uint32_t>(2 * q + 1));
+    scratch_pairs.key_i.push_back(pairs.key_i[k]);
+    scratch_pairs.key_j.push_back(pairs.key_j[k]);
+    scratch_pairs.sx.push_back(pairs.sx[k]);
+    scratch_pairs.sy.push_back(pairs.sy[k]);
+    scratch_pairs.sz.push_back(pairs.sz[k]);
+    scratch_pairs.contact_stamp.push_back(scratch_pairs.stamp);  // "touched before": spring kept
+  }
+  kernel.pair_forces(scratch, scratch_pairs, 0.0, 1);
+  out.force.resize(m);
+  for (std::size_t q = 0; q < m; ++q) {
+    out.force[q] = {scratch.fx[2 * q], scratch.fy[2 * q], scratch.fz[2 * q]};
+  }
+  return out;
+}
 
 std::vector<ContactForce> contact_forces(const engine::Simulation& sim) {
   std::vector<ContactForce> out;

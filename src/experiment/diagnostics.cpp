@@ -1,5 +1,7 @@
 #include "crushdem/experiment/diagnostics.hpp"
 
+#include "crushdem/experiment/contact_forces.hpp"
+
 #include "crushdem/io/vtu.hpp"
 
 #include <fmt/format.h>
@@ -50,60 +52,14 @@ StateDiagnostics Diagnostics::measure(const engine::Simulation& sim) const {
   d.contacts = sim.contact_count();
   d.wall_contacts = sim.wall_contact_count();
 
-  // Each touching pair gets its own two scratch spheres, so that the force on
-  // scratch sphere 2q is that one contact's force.
-  std::vector<std::size_t> touching;
-  for (std::size_t k = 0; k < pairs.size(); ++k) {
-    if (pairs.touching(k)) {
-      touching.push_back(k);
-    }
-  }
-  const std::size_t m = touching.size();
-  state::ParticleStore scratch;
-  for (auto* a : {&scratch.x, &scratch.y, &scratch.z, &scratch.vx, &scratch.vy, &scratch.vz,
-                  &scratch.wx, &scratch.wy, &scratch.wz, &scratch.fx, &scratch.fy, &scratch.fz,
-                  &scratch.tx, &scratch.ty, &scratch.tz, &scratch.radius, &scratch.mass}) {
-    a->assign(2 * m, 0.0);
-  }
-  contact::PairContacts scratch_pairs;
-  scratch_pairs.stamp = 1;
-  for (std::size_t q = 0; q < m; ++q) {
-    const std::size_t k = touching[q];
-    const std::uint32_t ends[2] = {pairs.i[k], pairs.j[k]};
-    for (std::size_t e = 0; e < 2; ++e) {
-      const std::uint32_t s = ends[e];
-      const std::size_t t = 2 * q + e;
-      scratch.x[t] = p.x[s];
-      scratch.y[t] = p.y[s];
-      scratch.z[t] = p.z[s];
-      scratch.vx[t] = p.vx[s];
-      scratch.vy[t] = p.vy[s];
-      scratch.vz[t] = p.vz[s];
-      scratch.wx[t] = p.wx[s];
-      scratch.wy[t] = p.wy[s];
-      scratch.wz[t] = p.wz[s];
-      scratch.radius[t] = p.radius[s];
-      scratch.mass[t] = p.mass[s];
-    }
-    scratch_pairs.i.push_back(static_cast<std::uint32_t>(2 * q));
-    scratch_pairs.j.push_back(static_cast<std::uint32_t>(2 * q + 1));
-    scratch_pairs.key_i.push_back(pairs.key_i[k]);
-    scratch_pairs.key_j.push_back(pairs.key_j[k]);
-    scratch_pairs.sx.push_back(pairs.sx[k]);
-    scratch_pairs.sy.push_back(pairs.sy[k]);
-    scratch_pairs.sz.push_back(pairs.sz[k]);
-    scratch_pairs.contact_stamp.push_back(scratch_pairs.stamp);  // "touched before": spring kept
-  }
-  kernel_->pair_forces(scratch, scratch_pairs, 0.0, 1);
-
+  // The touching pairs' forces, re-evaluated on scratch copies (contact_forces.hpp).
+  const TouchingPairForces evaluated = touching_pair_forces(sim, *kernel_, /*mid_step_velocities=*/false);
   double contact_force_sum = 0;
   std::size_t contact_forces = 0;
-  for (std::size_t q = 0; q < m; ++q) {
-    const std::size_t t = 2 * q;
-    contact_force_sum += std::sqrt(scratch.fx[t] * scratch.fx[t] + scratch.fy[t] * scratch.fy[t] +
-                                   scratch.fz[t] * scratch.fz[t]);
+  for (std::size_t q = 0; q < evaluated.pair.size(); ++q) {
+    contact_force_sum += norm(evaluated.force[q]);
     ++contact_forces;
-    const std::size_t k = touching[q];
+    const std::size_t k = evaluated.pair[q];
     const std::uint32_t a = pairs.i[k];
     const std::uint32_t b = pairs.j[k];
     const double dist =

@@ -47,10 +47,27 @@
 namespace crushdem::engine {
 class Simulation;
 }
+namespace crushdem::contact {
+class ContactKernel;
+}
 
 namespace crushdem::experiment {
 
 using Matrix3 = std::array<std::array<double, 3>, 3>;  // row-major, [row][column]
+
+// The force of each touching pair on its first sphere, re-evaluated by `kernel`
+// on scratch copies of the two spheres with dt = 0 (the springs are copied, so
+// no history changes; the engine does not store pair forces). With
+// mid_step_velocities, free spheres' velocities are taken back to the half step
+// the engine evaluated the forces at (see contact_forces()); without, they are
+// used as stored (the diagnostics' mean contact force).
+struct TouchingPairForces {
+  std::vector<std::size_t> pair;  // index into sim.pair_contacts() of each touching pair
+  std::vector<Vec3> force;        // [N] on pair_contacts().i[pair[q]]
+};
+[[nodiscard]] TouchingPairForces touching_pair_forces(const engine::Simulation& sim,
+                                                      const contact::ContactKernel& kernel,
+                                                      bool mid_step_velocities);
 
 enum class ContactKind : std::uint8_t { pair, wall, membrane };
 
