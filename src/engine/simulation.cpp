@@ -611,10 +611,33 @@ void Simulation::move_clumps(double half_dt) {
   double max_d2 = max_displacement2_;
 #pragma omp parallel for schedule(static) num_threads(settings_.threads) reduction(max : max_d2)
   for (std::int64_t b = 0; b < n; ++b) {
-    c.place_members(static_cast<std::size_t>(b), p);
-    if (track) {
-      for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
-        max_d2 = std::max(max_d2, squared_displacement(c.member_slot[k]));
+    const double qw = c.qw[b], qx = c.qx[b], qy = c.qy[b], qz = c.qz[b];
+    const double xx = qx * qx, yy = qy * qy, zz = qz * qz;
+    const double xy = qx * qy, xz = qx * qz, yz = qy * qz;
+    const double wxq = qw * qx, wyq = qw * qy, wzq = qw * qz;
+    const double r00 = 1 - 2 * (yy + zz), r01 = 2 * (xy - wzq), r02 = 2 * (xz + wyq);
+    const double r10 = 2 * (xy + wzq), r11 = 1 - 2 * (xx + zz), r12 = 2 * (yz - wxq);
+    const double r20 = 2 * (xz - wyq), r21 = 2 * (yz + wxq), r22 = 1 - 2 * (xx + yy);
+    const Vec3 w{c.wx[b], c.wy[b], c.wz[b]};
+    const Vec3 centre{c.x[b], c.y[b], c.z[b]};
+    const Vec3 v{c.vx[b], c.vy[b], c.vz[b]};
+    for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
+      const std::uint32_t e = c.member_slot[k];
+      const double b0 = c.bx[k], b1 = c.by[k], b2 = c.bz[k];
+      const Vec3 r{r00 * b0 + r01 * b1 + r02 * b2, r10 * b0 + r11 * b1 + r12 * b2,
+                   r20 * b0 + r21 * b1 + r22 * b2};
+      const Vec3 ve = v + cross(w, r);
+      p.x[e] = centre.x + r.x;
+      p.y[e] = centre.y + r.y;
+      p.z[e] = centre.z + r.z;
+      p.vx[e] = ve.x;
+      p.vy[e] = ve.y;
+      p.vz[e] = ve.z;
+      p.wx[e] = w.x;
+      p.wy[e] = w.y;
+      p.wz[e] = w.z;
+      if (track) {
+        max_d2 = std::max(max_d2, squared_displacement(e));
       }
     }
   }

@@ -150,6 +150,25 @@ void ClumpStore::update_angular_momentum(std::size_t c) {
   lz[c] = l.z;
 }
 
+void ClumpStore::place_members(std::size_t c, ParticleStore& elements) const {
+  const Quaternion q = orientation(c);
+  const Vec3 w{wx[c], wy[c], wz[c]};
+  for (std::size_t k = member_begin[c]; k < member_begin[c + 1]; ++k) {
+    const std::uint32_t e = member_slot[k];
+    const Vec3 r = q.rotate({bx[k], by[k], bz[k]});
+    const Vec3 v = Vec3{vx[c], vy[c], vz[c]} + cross(w, r);
+    elements.x[e] = x[c] + r.x;
+    elements.y[e] = y[c] + r.y;
+    elements.z[e] = z[c] + r.z;
+    elements.vx[e] = v.x;
+    elements.vy[e] = v.y;
+    elements.vz[e] = v.z;
+    elements.wx[e] = w.x;
+    elements.wy[e] = w.y;
+    elements.wz[e] = w.z;
+  }
+}
+
 BodyIndex body_index(const ParticleStore& elements, const ClumpStore& clumps) {
   BodyIndex out;
   out.body_of_element.resize(elements.size());

@@ -92,35 +92,8 @@ public:
   void update_angular_momentum(std::size_t c);
 
   // Members' positions and rigid-body velocities from the body's pose
-  // (x_e = x + R b_e, v_e = v + w x r_e, w_e = w); inline: the engine calls it
-  // for every clump in every step.
-  void place_members(std::size_t c, ParticleStore& elements) const {
-    const double w0 = qw[c], q1 = qx[c], q2 = qy[c], q3 = qz[c];
-    const double xx = q1 * q1, yy = q2 * q2, zz = q3 * q3;
-    const double xy = q1 * q2, xz = q1 * q3, yz = q2 * q3;
-    const double wx0 = w0 * q1, wy0 = w0 * q2, wz0 = w0 * q3;
-    const double r00 = 1 - 2 * (yy + zz), r01 = 2 * (xy - wz0), r02 = 2 * (xz + wy0);
-    const double r10 = 2 * (xy + wz0), r11 = 1 - 2 * (xx + zz), r12 = 2 * (yz - wx0);
-    const double r20 = 2 * (xz - wy0), r21 = 2 * (yz + wx0), r22 = 1 - 2 * (xx + yy);
-    const Vec3 w{wx[c], wy[c], wz[c]};
-    const Vec3 v{vx[c], vy[c], vz[c]};
-    for (std::size_t k = member_begin[c]; k < member_begin[c + 1]; ++k) {
-      const std::uint32_t e = member_slot[k];
-      const double b0 = bx[k], b1 = by[k], b2 = bz[k];
-      const Vec3 r{r00 * b0 + r01 * b1 + r02 * b2, r10 * b0 + r11 * b1 + r12 * b2,
-                   r20 * b0 + r21 * b1 + r22 * b2};
-      const Vec3 ve = v + cross(w, r);
-      elements.x[e] = x[c] + r.x;
-      elements.y[e] = y[c] + r.y;
-      elements.z[e] = z[c] + r.z;
-      elements.vx[e] = ve.x;
-      elements.vy[e] = ve.y;
-      elements.vz[e] = ve.z;
-      elements.wx[e] = w.x;
-      elements.wy[e] = w.y;
-      elements.wz[e] = w.z;
-    }
-  }
+  // (v_e = v + w x r_e, w_e = w).
+  void place_members(std::size_t c, ParticleStore& elements) const;
 
   std::uint64_t next_id = 0;
 };
