@@ -1,4 +1,4 @@
-# One static library per module, in dependency order (src/breakage: the rules; its engine integration comes with crushing).
+# One static library per module, in dependency order (src/breakage: the rules, used by the engine and experiment/crushing).
 add_subdirectory(core)
 add_subdirectory(geometry)
 add_subdirectory(boundary)

@@ -85,7 +85,9 @@ inline Vec3 tangential_force(double& sx, double& sy, double& sz, const Vec3& n, 
 // reads positions and appends the overlapping candidates (branch-free); pass 2
 // evaluates the law on those. A pair's spring is valid only if the pair was in
 // contact at the previous evaluation (its stamp), so a separation needs no write.
-template <class Law>
+// WithRest: pairs.rest_overlap holds an offset per pair (fragments being
+// released, docs/breakage.md): the overlap is r_i + r_j - |x_j - x_i| - rest.
+template <class Law, bool WithRest>
 void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, double dt,
                  int threads) {
   const std::size_t n_particles = p.size();
@@ -129,6 +131,7 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
     double* __restrict sy = pairs.sy.data();
     double* __restrict sz = pairs.sz.data();
     std::uint32_t* __restrict stamp = pairs.contact_stamp.data();
+    const double* __restrict rest = WithRest ? pairs.rest_overlap.data() : nullptr;
 
     std::vector<std::uint32_t>& active_list = pairs.active[static_cast<std::size_t>(t)];
     if (active_list.size() < static_cast<std::size_t>(n_pairs) + 1) {
@@ -142,7 +145,10 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
       const double dx = x[b] - x[a];
       const double dy = y[b] - y[a];
       const double dz = z[b] - z[a];
-      const double rsum = rad[a] + rad[b];
+      double rsum = rad[a] + rad[b];
+      if constexpr (WithRest) {
+        rsum = std::max(rsum - rest[k], 0.0);
+      }
       active[active_count] = static_cast<std::uint32_t>(k);
       active_count += dx * dx + dy * dy + dz * dz < rsum * rsum ? 1 : 0;
     }
@@ -173,7 +179,10 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
         const Vec3 vc = Vec3{vx[a] - vx[b], vy[a] - vy[b], vz[a] - vz[b]} + cross(w_lever, n);
         const double vn = dot(vc, n);
         const Vec3 vt = vc - vn * n;
-        const NormalResponse r = law.normal(ContactState{ra + rb - d, vn, ra, rb, mass[a], mass[b]});
+        // Clamped: pass 1 compared squares, so rounding can put d a hair past
+        // the sum (and a law's sqrt(delta) must never see a negative overlap).
+        const double overlap = std::max(WithRest ? (ra + rb - rest[k]) - d : ra + rb - d, 0.0);
+        const NormalResponse r = law.normal(ContactState{overlap, vn, ra, rb, mass[a], mass[b]});
         if (stamp[k] != previous) {  // a new contact: its spring starts at zero
           sx[k] = sy[k] = sz[k] = 0;
         }
@@ -276,7 +285,11 @@ class KernelFor final : public ContactKernel {
   explicit KernelFor(const ContactLawSettings& settings) : settings_(settings), law_(settings) {}
   void pair_forces(state::ParticleStore& particles, PairContacts& pairs, double dt,
                    int threads) const override {
-    detail::pair_forces(law_, particles, pairs, dt, threads);
+    if (pairs.rest_overlap.empty()) {
+      detail::pair_forces<Law, false>(law_, particles, pairs, dt, threads);
+    } else {
+      detail::pair_forces<Law, true>(law_, particles, pairs, dt, threads);
+    }
   }
   void wall_forces(state::ParticleStore& particles, WallContacts& walls, double dt,
                    int threads) const override {
@@ -299,6 +312,24 @@ class KernelFor final : public ContactKernel {
         c.stiffness += (closing.normal_force - elastic.normal_force) / c.dt;
       }
     }
+  }
+  double normal_energy(double overlap, double radius_i, double radius_j, double mass_i,
+                       double mass_j) const override {
+    // Gauss-Legendre, 8 points on [0, overlap]: exact for the linear law,
+    // 1e-6 relative for Hertz's delta^(3/2).
+    static constexpr double node[4] = {0.1834346424956498, 0.5255324099163290,
+                                       0.7966664774136267, 0.9602898564975363};
+    static constexpr double weight[4] = {0.3626837833783620, 0.3137066458778873,
+                                         0.2223810344533745, 0.1012285362903763};
+    double sum = 0;
+    for (int k = 0; k < 4; ++k) {
+      for (const double sign : {-1.0, 1.0}) {
+        const double s = 0.5 * overlap * (1 + sign * node[k]);
+        sum += weight[k] *
+               law_.normal(ContactState{s, 0.0, radius_i, radius_j, mass_i, mass_j}).normal_force;
+      }
+    }
+    return 0.5 * overlap * sum;
   }
   [[nodiscard]] double max_stiffness(double radius, double mass) const override {
     return law_.max_stiffness(radius, mass);

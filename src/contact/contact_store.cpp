@@ -34,6 +34,7 @@ void PairContacts::reset(const std::vector<CandidatePair>& candidates,
     return std::tie(a.lo, a.hi) < std::tie(b.lo, b.hi);
   });
   const std::size_t n = candidates.size();
+  rest_overlap.clear();
   i.resize(n);
   j.resize(n);
   key_i.resize(n);
@@ -69,6 +70,20 @@ void PairContacts::reset(const std::vector<CandidatePair>& candidates,
       contact_stamp[k] = stamp;
     }
   }
+}
+
+std::size_t PairContacts::find(std::uint32_t a, std::uint32_t b) const {
+  std::size_t lo = 0;
+  std::size_t hi = size();
+  while (lo < hi) {
+    const std::size_t mid = lo + (hi - lo) / 2;
+    if (std::tie(i[mid], j[mid]) < std::tie(a, b)) {
+      lo = mid + 1;
+    } else {
+      hi = mid;
+    }
+  }
+  return lo < size() && i[lo] == a && j[lo] == b ? lo : size();
 }
 
 std::size_t PairContacts::touching_count() const {

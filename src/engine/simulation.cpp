@@ -186,46 +186,58 @@ Simulation::Simulation(Simulation&&) noexcept = default;
 Simulation& Simulation::operator=(Simulation&&) noexcept = default;
 
 void Simulation::apply_density_scaling() {
-  // Each body gets the inertia it needs for dt to be `safety_factor` of its own
+  for (std::size_t i = 0; i < particles_.size(); ++i) {
+    if (particles_.clump[i] == state::ParticleStore::no_clump) {
+      scale_sphere_inertia(i);  // a sub-sphere's body is scaled below
+    }
+  }
+  for (std::size_t b = 0; b < clumps_.size(); ++b) {
+    scale_clump_inertia(b);
+  }
+}
+
+void Simulation::scale_sphere_inertia(std::size_t i) {
+  // The body gets the inertia it needs for dt to be `safety_factor` of its own
   // critical step: m_inertial = k (dt / safety)^2 when that exceeds m.
   const double target = dt_ / settings_.time.safety_factor;
-  for (std::size_t i = 0; i < particles_.size(); ++i) {
-    if (particles_.clump[i] != state::ParticleStore::no_clump) {
-      continue;  // a sub-sphere: its body is scaled below
-    }
-    const double m = particles_.mass[i];
-    const double k = kernel_->max_stiffness(particles_.radius[i], m);
-    const double needed = k * target * target;
-    const double scale = std::max(1.0, needed / m);
-    particles_.inv_inertial_mass[i] = 1.0 / (m * scale);
-    particles_.inv_inertial_moment[i] = 1.0 / (particles_.moment[i] * scale);
-  }
+  const double m = particles_.mass[i];
+  const double k = kernel_->max_stiffness(particles_.radius[i], m);
+  const double scale = std::max(1.0, k * target * target / m);
+  particles_.inv_inertial_mass[i] = 1.0 / (m * scale);
+  particles_.inv_inertial_moment[i] = 1.0 / (particles_.moment[i] * scale);
+}
+
+void Simulation::scale_clump_inertia(std::size_t b) {
   // A clump: one factor for its mass and its whole inertia tensor (so the
   // shape of its free rotation is unchanged), the largest any member needs.
+  const double target = dt_ / settings_.time.safety_factor;
   auto& c = clumps_;
-  for (std::size_t b = 0; b < c.size(); ++b) {
-    const double m = c.mass[b];
-    const double i_min = std::min({c.i1[b], c.i2[b], c.i3[b]});
-    double scale = 1.0;
-    for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
-      const double r = particles_.radius[c.member_slot[k]];
-      const double lever = norm(Vec3{c.bx[k], c.by[k], c.bz[k]}) + r;
-      const double kmax = kernel_->max_stiffness(r, m);
-      scale = std::max({scale, kmax * target * target / m,
-                        kmax * lever * lever * target * target / i_min});
-    }
-    c.inv_inertial_mass[b] = 1.0 / (m * scale);
-    c.ii1[b] = 1.0 / (c.i1[b] * scale);
-    c.ii2[b] = 1.0 / (c.i2[b] * scale);
-    c.ii3[b] = 1.0 / (c.i3[b] * scale);
-    c.update_angular_momentum(b);
+  const double m = c.mass[b];
+  const double i_min = std::min({c.i1[b], c.i2[b], c.i3[b]});
+  double scale = 1.0;
+  for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
+    const double r = particles_.radius[c.member_slot[k]];
+    const double lever = norm(Vec3{c.bx[k], c.by[k], c.bz[k]}) + r;
+    const double kmax = kernel_->max_stiffness(r, m);
+    scale = std::max({scale, kmax * target * target / m,
+                      kmax * lever * lever * target * target / i_min});
   }
+  c.inv_inertial_mass[b] = 1.0 / (m * scale);
+  c.ii1[b] = 1.0 / (c.i1[b] * scale);
+  c.ii2[b] = 1.0 / (c.i2[b] * scale);
+  c.ii3[b] = 1.0 / (c.i3[b] * scale);
+  c.update_angular_momentum(b);
 }
 
 void Simulation::step() {
   if (!forces_valid_) {
     // First step (or after a restart): forces at the current positions.
     update_neighbours();
+    if (!releases_.empty() || !pairs_.rest_overlap.empty()) {
+      step_ -= 1;  // the offsets of the evaluation that produced the stored forces
+      update_releases();
+      step_ += 1;
+    }
     particles_.clear_forces();
     kernel_->pair_forces(particles_, pairs_, dt_, settings_.threads);
     kernel_->wall_forces(particles_, walls_, dt_, settings_.threads);
@@ -250,7 +262,12 @@ void Simulation::step() {
       kick_drift_and_clear<false>(half);
     }
   });
-  timed(times_, Stage::broad_phase, [&] { update_neighbours(); });
+  timed(times_, Stage::broad_phase, [&] {
+    update_neighbours();
+    if (!releases_.empty() || !pairs_.rest_overlap.empty()) {
+      update_releases();  // fragments born overlapping: this step's offsets
+    }
+  });
   timed(times_, Stage::contact_forces,
         [&] { kernel_->pair_forces(particles_, pairs_, dt_, settings_.threads); });
   timed(times_, Stage::boundary_forces, [&] {

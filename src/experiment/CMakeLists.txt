@@ -4,7 +4,8 @@ add_library(crushdem_experiment STATIC
   diagnostics.cpp
   run_driver.cpp
   contact_forces.cpp
+  crushing.cpp
   triaxial.cpp
 )
 target_link_libraries(crushdem_experiment PUBLIC crushdem_io_simulation crushdem_engine crushdem_io
-                      crushdem_packing crushdem_core PRIVATE crushdem_warnings fmt::fmt nlohmann_json::nlohmann_json)
+                      crushdem_packing crushdem_analysis crushdem_core PRIVATE crushdem_warnings fmt::fmt nlohmann_json::nlohmann_json)

@@ -248,6 +248,9 @@ TouchingPairForces touching_pair_forces(const engine::Simulation& sim,
     scratch_pairs.sy.push_back(pairs.sy[k]);
     scratch_pairs.sz.push_back(pairs.sz[k]);
     scratch_pairs.contact_stamp.push_back(scratch_pairs.stamp);  // "touched before": spring kept
+    if (!pairs.rest_overlap.empty()) {  // a fragment pair being released: its offset
+      scratch_pairs.rest_overlap.push_back(pairs.rest_overlap[k]);
+    }
   }
   kernel.pair_forces(scratch, scratch_pairs, 0.0, 1);
   out.force.resize(m);

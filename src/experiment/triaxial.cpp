@@ -21,6 +21,7 @@
 
 #include "crushdem/core/error.hpp"
 #include "crushdem/engine/simulation.hpp"
+#include "crushdem/experiment/crushing.hpp"
 #include "crushdem/experiment/diagnostics.hpp"
 #include "crushdem/geometry/shape_template.hpp"
 #include "crushdem/io/atomic_file.hpp"
@@ -187,20 +188,28 @@ struct StageState {
   double kinetic_energy = 0;
   std::size_t membrane_contacts = 0;
   bool converged = false;
+  // Crushing (zero without [breakage]): cumulative breaks, packing measures.
+  std::size_t breaks = 0;
+  double d_min = 0, d_max = 0;  // [m]
+  double v_sm_star = 0, v_z5_star = 0;
+  double fractal_d = 0, fractal_r2 = 0, fractal_decades = 0;
+  double overlap_energy = 0;  // [J] cumulative elastic energy of the fragments' birth overlaps
 };
 
 const char* states_header =
     "stage,sigma_axial,sigma_radial,p,q,v_total,v_solid,e,n,particles,coordination,"
     "unbalanced_force_ratio,inertial_number,steps,wall_s,target_stress,time,kinetic_energy,"
-    "membrane_contacts,converged\n";
+    "membrane_contacts,converged,breaks,d_min,v_sm_star,v_z5_star,fractal_d,fractal_r2,fractal_decades,"
+    "d_max,overlap_energy\n";
 
 std::string states_row(const StageState& s) {
   return fmt::format(
       "{},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{},{:.6f},{:.6e},{:.6e},{},{:.3f},"
-      "{:.9e},{:.9e},{:.6e},{},{}\n",
+      "{:.9e},{:.9e},{:.6e},{},{},{},{:.9e},{:.9e},{:.9e},{:.6f},{:.6f},{:.6f},{:.9e},{:.6e}\n",
       s.stage, s.sigma_axial, s.sigma_radial, s.p, s.q, s.v_total, s.v_solid, s.e, s.n, s.particles,
       s.coordination, s.unbalanced_force_ratio, s.inertial_number, s.steps, s.wall_s, s.target, s.time,
-      s.kinetic_energy, s.membrane_contacts, s.converged ? 1 : 0);
+      s.kinetic_energy, s.membrane_contacts, s.converged ? 1 : 0, s.breaks, s.d_min, s.v_sm_star,
+      s.v_z5_star, s.fractal_d, s.fractal_r2, s.fractal_decades, s.d_max, s.overlap_energy);
 }
 
 // Where a stage (or the preparation) stands between two equilibrium checks:
@@ -227,6 +236,9 @@ class StageRunner {
         bodies_(body_count(sim)) {}
 
   void reset_diagnostics() { diagnostics_ = std::make_unique<Diagnostics>(sim_); }
+  // Crushing on (from stage 1: the preparation and stage 0 do not break),
+  // adding the birth-overlap energy of every break to *overlap_energy [J].
+  void enable_crushing(double* overlap_energy) { overlap_energy_ = overlap_energy; }
 
   // Runs at `target` [Pa] until equilibrium (docs/triaxial.md) or max_steps,
   // from `progress` (a fresh stage: steps 0), which it keeps up to date;
@@ -244,7 +256,7 @@ class StageRunner {
     s.target = target;
     const double rho = config_.particles.density;
     while (true) {
-      sim_.run(t_.check_interval);
+      const std::size_t breaks = advance(t_.check_interval);
       steps += t_.check_interval;
       check_state(sim_, box_);
       const auto& c = sim_.cell_state();
@@ -255,9 +267,12 @@ class StageRunner {
       const double err_a = std::abs(c.axial_stress / target - 1);
       const double err_r = std::abs(c.radial_stress / target - 1);
       const bool servo_ok = err_a < t_.servo_error && err_r < t_.servo_error;
+      // Equilibrium also needs the crushing to have stopped: no break in the
+      // interval (overlaps still being followed apart are fine: they push nothing).
       bool done = false;
+      const bool crushing_ok = breaks == 0;
       const bool kinetic_ok = sim_.kinetic_energy() < t_.kinetic_energy_ratio * std::max(p, 0.0) * c.volume;
-      if (servo_ok && kinetic_ok && s.inertial_number < t_.inertial_number) {
+      if (servo_ok && kinetic_ok && crushing_ok && s.inertial_number < t_.inertial_number) {
         const auto d = diagnostics_->measure(sim_);
         s.unbalanced_force_ratio = d.unbalanced_force_ratio;
         done = d.unbalanced_force_ratio < t_.unbalanced_force_ratio;
@@ -273,10 +288,14 @@ class StageRunner {
           config_.output.progress_interval > 0) {
         last_progress = Clock::now();
         *log_ << fmt::format("  {} target {:.4g} MPa: axial {:.4g} radial {:.4g} MPa, V_T {:.5g} cm^3, "
-                             "I {:.2g}, {} steps, {:.3g} steps/s\n",
+                             "I {:.2g}, {} steps, {:.3g} steps/s{}\n",
                              label, target * 1e-6, c.axial_stress * 1e-6, c.radial_stress * 1e-6,
                              c.volume * 1e6, s.inertial_number, steps,
-                             static_cast<double>(steps) / seconds_since(start));
+                             static_cast<double>(steps) / seconds_since(start),
+                             overlap_energy_ != nullptr
+                                 ? fmt::format(", {} particles ({} breaks so far)", body_count(sim_),
+                                               body_count(sim_) - t_.count)
+                                 : std::string());
         log_->flush();
       }
     }
@@ -284,6 +303,18 @@ class StageRunner {
       const auto d = diagnostics_->measure(sim_);
       s.unbalanced_force_ratio = d.unbalanced_force_ratio;
     }
+    bodies_ = body_count(sim_);
+    const PackingMeasures packing = measure_packing(sim_);
+    s.breaks = bodies_ - t_.count;  // each break adds one body
+    s.d_min = packing.d_min;
+    s.d_max = packing.d_max;
+    s.v_sm_star = packing.v_sm_star;
+    s.v_z5_star = packing.v_z5_star;
+    s.fractal_d = packing.fractal.dimension;
+    s.fractal_r2 = packing.fractal.r2;
+    s.fractal_decades = packing.fractal.decades;
+    s.overlap_energy = overlap_energy_ != nullptr ? *overlap_energy_ : 0.0;
+    last_psd_ = packing.psd;
     const auto& c = sim_.cell_state();
     s.sigma_axial = c.axial_stress;
     s.sigma_radial = c.radial_stress;
@@ -312,8 +343,32 @@ class StageRunner {
   }
 
   EscapeBox box_;
+  [[nodiscard]] const std::vector<analysis::PsdRow>& last_psd() const { return last_psd_; }
 
  private:
+  // Runs `steps` steps, checking for breaks at every multiple of the
+  // breakage check interval (absolute step counts, so a restart checks at the
+  // same steps); returns the number of breaks.
+  std::size_t advance(std::uint64_t steps) {
+    if (overlap_energy_ == nullptr || !config_.breakage) {
+      sim_.run(steps);
+      return 0;
+    }
+    const std::uint64_t every = config_.breakage->check_interval;
+    std::size_t breaks = 0;
+    while (steps > 0) {
+      const std::uint64_t chunk = std::min(steps, every - sim_.step_count() % every);
+      sim_.run(chunk);
+      steps -= chunk;
+      if (sim_.step_count() % every == 0) {
+        const CrushCheck check = check_crushing(sim_, *config_.breakage);
+        breaks += check.breaks;
+        *overlap_energy_ += check.report.overlap_energy;
+      }
+    }
+    return breaks;
+  }
+
   engine::Simulation& sim_;
   const io::RunConfig& config_;
   const io::TriaxialSettings& t_;
@@ -322,6 +377,8 @@ class StageRunner {
   double d_mean_;
   double v_solid_;
   std::size_t bodies_;
+  double* overlap_energy_ = nullptr;
+  std::vector<analysis::PsdRow> last_psd_;
 };
 
 void write_membrane_vtu(const fs::path& path, const boundary::Membrane& m) {
@@ -358,6 +415,7 @@ struct DriverState {
   double v_solid = 0;    // [m^3] its solid volume
   std::uint64_t preparation_steps = 0;
   double preparation_e = 0;
+  double overlap_energy = 0;  // [J] cumulative, of the fragments' birth overlaps
   std::vector<StageState> records;  // the recorded stages (wall_s not stored)
   std::vector<io::PvdEntry> particle_series;
   std::vector<io::PvdEntry> membrane_series;
@@ -372,7 +430,8 @@ template <class State, class F>
 void for_each_record_number(State& s, F&& f) {
   for (auto* v : {&s.target, &s.sigma_axial, &s.sigma_radial, &s.p, &s.q, &s.v_total, &s.v_solid,
                   &s.e, &s.n, &s.coordination, &s.unbalanced_force_ratio, &s.inertial_number,
-                  &s.time, &s.kinetic_energy}) {
+                  &s.time, &s.kinetic_energy, &s.d_min, &s.d_max, &s.v_sm_star, &s.v_z5_star,
+                  &s.fractal_d, &s.fractal_r2, &s.fractal_decades, &s.overlap_energy}) {
     f(*v);
   }
 }
@@ -388,14 +447,14 @@ std::string series_text(const std::vector<io::PvdEntry>& series) {
 std::map<std::string, std::string> driver_attachments(const DriverState& d) {
   const std::string progress = fmt::format(
       "leg {}\nleg_steps {}\ncheck_volume {}\nd_mean {}\nv_solid {}\npreparation_steps {}\n"
-      "preparation_e {}\nfriction_restored {}\n",
+      "preparation_e {}\nfriction_restored {}\noverlap_energy {}\n",
       d.leg, d.within.steps, bit_pattern(d.within.volume), bit_pattern(d.d_mean),
       bit_pattern(d.v_solid), d.preparation_steps, bit_pattern(d.preparation_e),
-      d.leg >= 1 ? 1 : 0);
+      d.leg >= 1 ? 1 : 0, bit_pattern(d.overlap_energy));
   std::string stages;
   for (const StageState& s : d.records) {
-    stages += fmt::format("{} {} {} {} {}", s.stage, s.particles, s.steps, s.membrane_contacts,
-                          s.converged ? 1 : 0);
+    stages += fmt::format("{} {} {} {} {} {}", s.stage, s.particles, s.steps, s.membrane_contacts,
+                          s.converged ? 1 : 0, s.breaks);
     for_each_record_number(s,
                            [&](const double& v) { stages += fmt::format(" {}", bit_pattern(v)); });
     stages += '\n';
@@ -457,20 +516,22 @@ DriverState read_driver_state(const std::map<std::string, std::string>& a,
   d.v_solid = parse_bit_pattern(field("v_solid"), source, "v_solid");
   d.preparation_steps = parse_integer(field("preparation_steps"), 10, source, "preparation_steps");
   d.preparation_e = parse_bit_pattern(field("preparation_e"), source, "preparation_e");
+  d.overlap_energy = parse_bit_pattern(field("overlap_energy"), source, "overlap_energy");
   const bool restored =
       parse_integer(field("friction_restored"), 10, source, "friction_restored") == 1;
   {
     std::istringstream in(get("stages"));
     for (std::string line; std::getline(in, line);) {
       std::istringstream f(line);
-      std::string w[5];
-      f >> w[0] >> w[1] >> w[2] >> w[3] >> w[4];
+      std::string w[6];
+      f >> w[0] >> w[1] >> w[2] >> w[3] >> w[4] >> w[5];
       StageState s;
       s.stage = static_cast<int>(parse_integer(w[0], 10, source, "stage"));
       s.particles = parse_integer(w[1], 10, source, "stage particles");
       s.steps = parse_integer(w[2], 10, source, "stage steps");
       s.membrane_contacts = parse_integer(w[3], 10, source, "stage membrane contacts");
       s.converged = parse_integer(w[4], 10, source, "stage converged flag") == 1;
+      s.breaks = parse_integer(w[5], 10, source, "stage breaks");
       for_each_record_number(s, [&](double& v) {
         std::string x;
         f >> x;
@@ -635,6 +696,12 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     }
     // Built as the fresh run was (preparation friction: the same critical
     // timestep); the friction of the phase reached is set after the restore.
+    // With breakage the particles are no longer the sample's (fragments have
+    // smaller critical steps): the run's timestep, fixed at its start (density
+    // scaling keeps it), is the checkpoint's.
+    if (config.breakage) {
+      settings.time.timestep = checkpoint.timestep;
+    }
     sim.emplace(settings, checkpoint.particles, std::move(clumps), source);
     if (std::bit_cast<std::uint64_t>(sim->timestep()) !=
         std::bit_cast<std::uint64_t>(checkpoint.timestep)) {
@@ -663,8 +730,10 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     }
     fs::remove_all(dir / "snapshots");
     fs::remove_all(dir / "checkpoints");
+    fs::remove_all(dir / "psd");
   }
   fs::create_directories(dir / "snapshots");
+  fs::create_directories(dir / "psd");
   fs::create_directories(dir / "checkpoints");
   io::write_file_atomically(dir / "config.toml", [&](std::ostream& out) { out << config.text; });
 
@@ -723,6 +792,13 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     }
   }
   auto record = [&](const StageState& s) {
+    io::write_file_atomically(dir / "psd" / fmt::format("stage-{:03d}.csv", s.stage), [&](std::ostream& out) {
+      out << "diameter,count,percent_finer,number_larger\n";
+      for (const auto& row : runner.last_psd()) {
+        out << fmt::format("{:.9e},{},{:.9e},{}\n", row.diameter, row.count, row.percent_finer,
+                           row.number_larger);
+      }
+    });
     states += states_row(s);
     io::write_file_atomically(dir / "states.csv", [&](std::ostream& out) { out << states; });
     const auto& chosen = config.output.snapshot_stages;
@@ -763,6 +839,9 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     while (state.leg < legs) {
       const std::size_t leg = state.leg;
       const std::size_t stage = leg == 0 ? 0 : leg - 1;
+      if (config.breakage && stage >= 1) {
+        runner.enable_crushing(&state.overlap_energy);
+      }
       auto at_check = [&](const StageProgress&) {
         const std::uint64_t s = sim->step_count();
         if (checkpoint_every == 0 ||

@@ -62,6 +62,9 @@ class Writer {
         u64(v);
       } else if constexpr (sizeof(T) == 4) {
         u32(v);
+      } else if constexpr (sizeof(T) == 2) {
+        u8(static_cast<std::uint8_t>(v));
+        u8(static_cast<std::uint8_t>(v >> 8));
       } else {
         u8(v);
       }
@@ -137,6 +140,9 @@ class Reader {
         v = u64();
       } else if constexpr (sizeof(T) == 4) {
         v = u32();
+      } else if constexpr (sizeof(T) == 2) {
+        const std::uint16_t lo = u8();
+        v = static_cast<T>(lo | static_cast<std::uint16_t>(u8()) << 8);
       } else {
         v = u8();
       }
@@ -212,6 +218,7 @@ Checkpoint capture_checkpoint(const engine::Simulation& sim, std::uint64_t confi
   c.pairs.contact_stamp = pairs.contact_stamp;
   c.pairs.stamp = pairs.stamp;
   c.walls = sim.wall_contacts();
+  c.releases = sim.releases();
   if (const auto* membrane = sim.membrane()) {
     c.cell = CellCheckpoint{membrane->state(), sim.settings().cell->axial_stress};
   }
@@ -242,12 +249,16 @@ void write_checkpoint(const std::filesystem::path& path, const Checkpoint& c) {
   w.array(ids.generation_of_index);
   w.array(ids.free_indices);
   w.array(p.clump);
+  w.array(p.parent);
+  w.array(p.splits);
 
   const auto& cl = c.clumps;
   w.u64(cl.size());
   for_each_clump_array(cl, [&](const std::vector<double>& a) { w.array(a); });
   w.array(cl.shape);
   w.array(cl.id);
+  w.array(cl.parent);
+  w.array(cl.splits);
   w.u64(cl.next_id);
   w.array(cl.member_begin);
   w.u64(cl.member_handle.size());
@@ -301,6 +312,16 @@ void write_checkpoint(const std::filesystem::path& path, const Checkpoint& c) {
     w.f64(m.z_hi);
     w.f64(m.confining_pressure);
     w.f64(c.cell->axial_stress);
+  }
+
+  w.u64(c.releases.size());
+  for (const auto& rel : c.releases) {
+    w.u64(rel.key_a);
+    w.u64(rel.key_b);
+    w.f64(rel.offset);
+    w.f64(rel.birth_overlap);
+    w.u64(rel.birth_step);
+    w.u32(rel.steps);
   }
 
   w.u64(c.attachments.size());
@@ -376,6 +397,11 @@ Checkpoint read_checkpoint(const std::filesystem::path& path) {
   if (p.clump.size() != n) {
     r.corrupt("particle clump array");
   }
+  p.parent = r.array<std::uint64_t>();
+  p.splits = r.array<std::uint16_t>();
+  if (p.parent.size() != n || p.splits.size() != n) {
+    r.corrupt("particle lineage arrays");
+  }
 
   auto& cl = c.clumps;
   const std::uint64_t nc = r.u64();
@@ -387,6 +413,11 @@ Checkpoint read_checkpoint(const std::filesystem::path& path) {
   });
   cl.shape = r.array<std::uint32_t>();
   cl.id = r.array<std::uint64_t>();
+  cl.parent = r.array<std::uint64_t>();
+  cl.splits = r.array<std::uint16_t>();
+  if (cl.parent.size() != nc || cl.splits.size() != nc) {
+    r.corrupt("clump lineage arrays");
+  }
   cl.next_id = r.u64();
   cl.member_begin = r.array<std::uint32_t>();
   const std::uint64_t nm = r.u64();
@@ -488,6 +519,16 @@ Checkpoint read_checkpoint(const std::filesystem::path& path) {
     c.cell = std::move(cell);
   }
 
+  c.releases.resize(r.count(44));
+  for (auto& rel : c.releases) {
+    rel.key_a = r.u64();
+    rel.key_b = r.u64();
+    rel.offset = r.f64();
+    rel.birth_overlap = r.f64();
+    rel.birth_step = r.u64();
+    rel.steps = r.u32();
+  }
+
   const std::uint64_t na = r.count(16);
   for (std::uint64_t k = 0; k < na; ++k) {
     std::string name = r.text();
@@ -500,17 +541,9 @@ Checkpoint read_checkpoint(const std::filesystem::path& path) {
 }
 
 void restore_checkpoint(engine::Simulation& sim, Checkpoint c, const std::string& source) {
-  if (c.particles.size() != sim.particles().size()) {
-    throw InputError(source, "particles", std::to_string(c.particles.size()),
-                     fmt::format("{} particles (the simulation's)", sim.particles().size()));
-  }
   if (c.walls.walls.size() != sim.wall_contacts().walls.size()) {
     throw InputError(source, "walls", std::to_string(c.walls.walls.size()),
                      fmt::format("{} walls (the config's)", sim.wall_contacts().walls.size()));
-  }
-  if (c.clumps.size() != sim.clumps().size()) {
-    throw InputError(source, "clumps", std::to_string(c.clumps.size()),
-                     fmt::format("{} clumps (the simulation's)", sim.clumps().size()));
   }
   for (const auto shape : c.clumps.shape) {
     if (shape >= sim.clumps().shapes.size()) {
@@ -538,6 +571,7 @@ void restore_checkpoint(engine::Simulation& sim, Checkpoint c, const std::string
     sim.membrane()->set_state(c.cell->membrane);  // also rebuilds the membrane's lookup
     sim.set_cell_targets(c.cell->axial_stress, c.cell->membrane.confining_pressure);
   }
+  sim.restore_releases(std::move(c.releases));
   sim.restore_clock(c.time, c.step);
   sim.mark_forces_valid();
   sim.force_rebuild_next_step();

@@ -591,6 +591,53 @@ void read_triaxial(const toml::table& root, const std::string& file, RunConfig& 
   c.triaxial = t;
 }
 
+void read_breakage(const toml::table& t, const std::string& file, RunConfig& c) {
+  const Section s(t, "breakage", file,
+                  {"weibull_modulus", "q0", "d_ref", "seed", "check_interval", "overlap",
+                   "release_steps", "max_breaks_per_check", "min_contacts"});
+  breakage::CrushingSettings b;
+  s.number_into(b.weibull.modulus, "weibull_modulus", "a Weibull modulus > 0 [-]", positive);
+  s.number_into(b.weibull.q0_ref, "q0", "a characteristic strength > 0 [Pa]", positive);
+  s.number_into(b.weibull.d_ref, "d_ref", "a reference size > 0 [m]", positive);
+  if (auto v = s.integer("seed", "an integer >= 0", [](std::int64_t k) { return k >= 0; })) {
+    b.seed = static_cast<std::uint64_t>(*v);
+  }
+  if (auto v = s.integer("check_interval", "an interval >= 1 [steps]", [](std::int64_t k) { return k >= 1; })) {
+    b.check_interval = static_cast<std::uint64_t>(*v);
+  }
+  if (auto v = s.string("overlap", "\"gradual\" or \"full\"")) {
+    if (*v == "gradual") {
+      b.policy.overlap = breakage::FragmentOverlap::gradual;
+    } else if (*v == "full") {
+      b.policy.overlap = breakage::FragmentOverlap::full;
+    } else {
+      s.fail("overlap", *s.find("overlap"),
+             "\"gradual\" (the birth overlap released over release_steps) or \"full\" (the paper's: "
+             "the contact law at once)");
+    }
+  }
+  if (auto v = s.integer("release_steps", "a number of steps, 0 (released only as the fragments "
+                         "separate) to 1e9",
+                         [](std::int64_t k) { return k >= 0 && k <= 1000000000; })) {
+    b.policy.release_steps = static_cast<std::uint32_t>(*v);
+  }
+  if (auto v = s.integer("max_breaks_per_check", "a number >= 0 (0: no limit)",
+                         [](std::int64_t k) { return k >= 0; })) {
+    b.max_breaks_per_check = static_cast<std::size_t>(*v);
+  }
+  if (auto v = s.integer("min_contacts", "a number of contacts, 1 to 1000",
+                         [](std::int64_t k) { return k >= 1 && k <= 1000; })) {
+    b.min_contacts = static_cast<std::uint32_t>(*v);
+  }
+  breakage::validate(b, file);
+  if (!c.simulation.time.density_scaling) {
+    throw InputError(file, "simulation.density_scaling", "false",
+                     "true with [breakage]: fragments have no lower size limit, so without density "
+                     "scaling the critical timestep would shrink below the run's");
+  }
+  c.breakage = b;
+}
+
 void read_output(const toml::table& t, const std::string& file, RunConfig& c) {
   const Section s(t, "output", file,
                   {"directory", "state_interval", "snapshot_interval", "checkpoint_interval",
@@ -676,6 +723,14 @@ std::uint64_t physics_hash(const RunConfig& c) {
       text += fmt::format(" stress={:a}", stress);
     }
   }
+  if (c.breakage) {
+    const auto& b = *c.breakage;
+    text += fmt::format(" breakage m={:a} q0={:a} dref={:a} seed={} every={} overlap={} release={} "
+                        "max={} min_contacts={}",
+                        b.weibull.modulus, b.weibull.q0_ref, b.weibull.d_ref, b.seed, b.check_interval,
+                        breakage::overlap_policy_name(b.policy.overlap), b.policy.release_steps,
+                        b.max_breaks_per_check, b.min_contacts);
+  }
   return fnv1a(text);
 }
 
@@ -700,14 +755,15 @@ RunConfig read_run_config(const std::filesystem::path& file) {
   const bool cell = root.get("cell") != nullptr;
   const std::vector<std::string> tables =
       cell ? std::vector<std::string>{"simulation", "cell", "sample", "protocol", "equilibrium",
-                                      "contact", "output"}
+                                      "breakage", "contact", "output"}
            : std::vector<std::string>{"simulation", "particles", "contact", "walls", "output"};
   for (const auto& [key, node] : root) {
     const std::string k(key.str());
     if (std::find(tables.begin(), tables.end(), k) == tables.end()) {
       throw InputError(fmt::format("{}:{}", name, node.source().begin.line), k, shown(node),
                        cell ? "with [cell] (a triaxial experiment): the tables [simulation], "
-                              "[cell], [sample], [protocol], [equilibrium], [contact], [output]"
+                              "[cell], [sample], [protocol], [equilibrium], [breakage], [contact], "
+                              "[output]"
                             : "the tables [simulation], [particles], [contact], [[walls]], "
                               "[output] (or [cell] ... for a triaxial experiment)");
     }
@@ -724,6 +780,9 @@ RunConfig read_run_config(const std::filesystem::path& file) {
     }
     contact::validate_contact_law(c.simulation.contact, name);
     read_triaxial(root, name, c);
+    if (const toml::table* b = sub_table(root, "breakage", name)) {
+      read_breakage(*b, name, c);
+    }
     const std::filesystem::path base = file.parent_path();
     for (auto& shape : c.triaxial->shapes) {
       if (shape.is_relative()) {

@@ -56,6 +56,8 @@ std::uint32_t ClumpStore::add(const ClumpInit& init, ParticleStore& elements) {
   diameter.push_back(init.diameter);
   volume.push_back(vol);
   id.push_back(next_id++);
+  parent.push_back(init.parent);
+  splits.push_back(init.splits);
   update_angular_momentum(c);
 
   for (const auto& sub : shape_template.spheres()) {
@@ -115,7 +117,8 @@ void ClumpStore::remove(std::uint32_t c, ParticleStore& elements) {
   bz.swap(nbz);
   member_slot.resize(member_handle.size());
   move_last_into(c, x, y, z, vx, vy, vz, qw, qx, qy, qz, lx, ly, lz, wx, wy, wz, fx, fy, fz, tx, ty,
-                 tz, mass, i1, i2, i3, inv_inertial_mass, ii1, ii2, ii3, shape, diameter, volume, id);
+                 tz, mass, i1, i2, i3, inv_inertial_mass, ii1, ii2, ii3, shape, diameter, volume, id,
+                 parent, splits);
   refresh_member_slots(elements);
   for (std::uint32_t k = 0; k < size(); ++k) {
     for (std::size_t m = member_begin[k]; m < member_begin[k + 1]; ++m) {

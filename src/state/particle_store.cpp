@@ -13,9 +13,7 @@ void move_last_into(std::uint32_t slot, Vectors&... vectors) {
 }
 }  // namespace
 
-ParticleHandle ParticleStore::add(const SphereInit& p) {
-  assert(p.radius > 0 && p.density > 0);
-  const auto slot = static_cast<std::uint32_t>(size());
+ParticleHandle ParticleStore::new_handle(std::uint32_t slot) {
   ParticleHandle h;
   if (!ids_.free_indices.empty()) {
     h.index = ids_.free_indices.back();
@@ -28,6 +26,13 @@ ParticleHandle ParticleStore::add(const SphereInit& p) {
     ids_.slot_of_index.push_back(slot);
     ids_.generation_of_index.push_back(0);
   }
+  return h;
+}
+
+ParticleHandle ParticleStore::add(const SphereInit& p) {
+  assert(p.radius > 0 && p.density > 0);
+  const auto slot = static_cast<std::uint32_t>(size());
+  const ParticleHandle h = new_handle(slot);
   const double r = p.radius;
   const double m = p.density * 4.0 / 3.0 * std::numbers::pi * r * r * r;
   const double i = 0.4 * m * r * r;
@@ -53,6 +58,40 @@ ParticleHandle ParticleStore::add(const SphereInit& p) {
   inv_inertial_moment.push_back(1.0 / i);
   handle.push_back(h);
   clump.push_back(no_clump);
+  parent.push_back(p.parent);
+  splits.push_back(p.splits);
+  return h;
+}
+
+ParticleHandle ParticleStore::replace(std::uint32_t slot, const SphereInit& p) {
+  assert(slot < size() && p.radius > 0 && p.density > 0);
+  const ParticleHandle old = handle[slot];
+  ids_.slot_of_index[old.index] = ParticleHandle::invalid_index;
+  ids_.free_indices.push_back(old.index);
+  const ParticleHandle h = new_handle(slot);
+  const double r = p.radius;
+  const double m = p.density * 4.0 / 3.0 * std::numbers::pi * r * r * r;
+  const double i = 0.4 * m * r * r;
+  x[slot] = p.x;
+  y[slot] = p.y;
+  z[slot] = p.z;
+  vx[slot] = p.vx;
+  vy[slot] = p.vy;
+  vz[slot] = p.vz;
+  wx[slot] = p.wx;
+  wy[slot] = p.wy;
+  wz[slot] = p.wz;
+  fx[slot] = fy[slot] = fz[slot] = 0;
+  tx[slot] = ty[slot] = tz[slot] = 0;
+  radius[slot] = r;
+  mass[slot] = m;
+  moment[slot] = i;
+  inv_inertial_mass[slot] = 1.0 / m;
+  inv_inertial_moment[slot] = 1.0 / i;
+  handle[slot] = h;
+  clump[slot] = no_clump;
+  parent[slot] = p.parent;
+  splits[slot] = p.splits;
   return h;
 }
 
@@ -66,7 +105,7 @@ std::optional<std::uint32_t> ParticleStore::remove(ParticleHandle h) {
     ids_.slot_of_index[handle[last].index] = *slot;
   }
   move_last_into(*slot, x, y, z, vx, vy, vz, wx, wy, wz, fx, fy, fz, tx, ty, tz, radius, mass,
-                 moment, inv_inertial_mass, inv_inertial_moment, handle, clump);
+                 moment, inv_inertial_mass, inv_inertial_moment, handle, clump, parent, splits);
   if (*slot != last) {
     return last;
   }
@@ -105,6 +144,14 @@ void ParticleStore::permute(const std::vector<std::uint32_t>& order) {
     owners[s] = clump[order[s]];
   }
   clump.swap(owners);
+  std::vector<std::uint64_t> parents(size());
+  std::vector<std::uint16_t> split_counts(size());
+  for (std::size_t s = 0; s < order.size(); ++s) {
+    parents[s] = parent[order[s]];
+    split_counts[s] = splits[order[s]];
+  }
+  parent.swap(parents);
+  splits.swap(split_counts);
 }
 
 void ParticleStore::clear_forces() {

@@ -2,3 +2,4 @@ crushdem_add_test(test_engine_physics SOURCES test_physics.cpp LIBS crushdem_eng
 crushdem_add_test(test_engine_contacts SOURCES test_contacts.cpp LIBS crushdem_engine)
 crushdem_add_test(test_engine_clumps SOURCES test_clumps.cpp LIBS crushdem_engine crushdem_analysis)
 crushdem_add_test(test_engine_cell SOURCES test_cell.cpp LIBS crushdem_engine crushdem_packing)
+crushdem_add_test(test_engine_fragments SOURCES test_fragments.cpp LIBS crushdem_engine crushdem_breakage)

@@ -90,6 +90,10 @@ public:
   virtual void surface_forces(std::span<SurfaceContact> contacts) const = 0;
   // Largest contact stiffness a particle of this radius and mass can see [N/m]
   // (for the critical timestep; Hertz: at an overlap of 1% of the radius).
+  // Elastic energy stored in a pair contact at `overlap` [J]: the integral of the
+  // law's normal force (no dashpot) from 0 to overlap. radius_j = infinity for a wall.
+  [[nodiscard]] virtual double normal_energy(double overlap, double radius_i, double radius_j,
+                                             double mass_i, double mass_j) const = 0;
   [[nodiscard]] virtual double max_stiffness(double radius, double mass) const = 0;
   [[nodiscard]] virtual double critical_timestep(double radius, double mass, double density) const = 0;
   [[nodiscard]] virtual const ContactLawSettings& settings() const = 0;

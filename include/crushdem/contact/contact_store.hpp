@@ -43,14 +43,39 @@ struct PairContacts {
   // only if the pair also touched at the evaluation before (stamp - 1).
   std::vector<std::uint32_t> contact_stamp;
   std::uint32_t stamp = 1;
+  // Gradual release of fragments' overlaps (breakage, docs/breakage.md): where
+  // not empty, one value per pair [m], subtracted from the geometric overlap
+  // (only the overlap beyond it is repulsive); the engine fills it for the
+  // fragments being released and empties it when none are. Empty: the kernel's
+  // fast path.
+  std::vector<double> rest_overlap;
   std::vector<ForceAccumulator> per_thread;
   std::vector<std::vector<std::uint32_t>> active;  // per thread: overlapping pairs this step
 
   [[nodiscard]] std::size_t size() const { return i.size(); }
   // Replaces the pair list with `candidates`, carrying history over by key.
+  // rest_overlap is emptied (the engine re-attaches its releases).
   void reset(const std::vector<CandidatePair>& candidates, const state::ParticleStore& particles);
+  // Index of the pair of slots (i, j), i < j, or size() if it is not in the
+  // list (binary search: the list is sorted by (i, j)).
+  [[nodiscard]] std::size_t find(std::uint32_t i, std::uint32_t j) const;
   [[nodiscard]] std::size_t touching_count() const;
   [[nodiscard]] bool touching(std::size_t k) const { return contact_stamp[k] == stamp; }
+};
+
+// A pair of fragments born overlapping whose overlap is released gradually
+// (breakage, docs/breakage.md): the engine keeps one per overlapping pair of
+// spheres (sub-spheres for clumps) and sets PairContacts::rest_overlap from it
+// each step. The offset never grows: each step it is the least of its last
+// value, the pair's geometric overlap now (it follows the fragments apart, so
+// they never push each other off by the birth overlap) and, if steps > 0, the
+// forced schedule birth_overlap (1 - age / steps).
+struct PairRelease {
+  std::uint64_t key_a = 0, key_b = 0;  // handle keys of the two spheres
+  double offset = 0;                   // [m] current offset (set for the last evaluation)
+  double birth_overlap = 0;            // [m] geometric overlap at birth
+  std::uint64_t birth_step = 0;        // step count at the split
+  std::uint32_t steps = 0;             // forced release over this many steps; 0: none
 };
 
 // The walls as the kernel sees them.

@@ -4,7 +4,9 @@
 // Simulation::step() is the recipe of DESIGN.md section 1, one timed stage each:
 //   1. integrate_first_half   v += a dt/2 (damped), x += v dt, w += alpha dt/2
 //   2. broad_phase            rebuild the Verlet candidate list when a sphere has
-//                             moved more than skin/2 (history carried over)
+//                             moved more than skin/2 (history carried over);
+//                             then the offsets of fragments being released
+//                             (breakage, gradual policy: fragments.cpp)
 //   3. contact_forces         pair contact law: normal force, tangential spring
 //   4. boundary_forces        walls (same law)
 //   5. integrate_second_half  per-thread force sums, gravity, local damping,
@@ -14,6 +16,8 @@
 // see only spheres; stage 1 moves each body (translation, then the rotation
 // splitting of docs/clumps.md) and places its sub-spheres, and stage 5 sums the
 // sub-spheres' forces into the body's force and torque before its kicks.
+// Breakage happens between steps (apply_breaks, driven every N steps by
+// experiment/crushing.hpp), so the recipe itself stays these five stages.
 // Velocity Verlet as LIGGGHTS/LAMMPS `fix nve/sphere`, so the peers' benchmark
 // physics is reproduced step for step.
 //
@@ -23,10 +27,12 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "crushdem/boundary/membrane.hpp"
+#include "crushdem/breakage/settings.hpp"
 #include "crushdem/boundary/plane_wall.hpp"
 #include "crushdem/contact/broad_phase.hpp"
 #include "crushdem/contact/contact_law.hpp"
@@ -85,6 +91,32 @@ struct CellState {
   boundary::ServoReport membrane;  // the membrane servo's last report
 };
 
+// Breakage: the fragment overlap policy (breakage/settings.hpp).
+using breakage::FragmentOverlap;
+using breakage::FragmentPolicy;
+
+// One break: the body (a free sphere's slot, or a clump's slot) and its two
+// fragments (breakage::split_sphere / split_clump). Slots refer to the state
+// before the batch.
+struct SphereBreak {
+  std::uint32_t slot = 0;
+  std::array<state::SphereInit, 2> fragments;
+};
+struct ClumpBreak {
+  std::uint32_t clump = 0;
+  std::array<state::ClumpInit, 2> fragments;
+};
+
+struct BreakReport {
+  std::size_t breaks = 0;
+  // [J] elastic energy of the fragments' mutual overlaps at birth (the contact
+  // law's, summed over the overlapping sphere pairs): what the full policy
+  // releases at once and the gradual one over release_steps.
+  double overlap_energy = 0;
+  double max_overlap_ratio = 0;  // largest birth overlap / the smaller sphere's radius [-]
+  bool rebuilt = false;          // the neighbour list was rebuilt (clumps broke)
+};
+
 enum class Stage { integrate_first_half, broad_phase, contact_forces, boundary_forces,
                    integrate_second_half, count };
 const char* stage_name(Stage stage);
@@ -136,6 +168,26 @@ public:
   void set_cell_targets(double axial_stress, double confining_pressure);
   [[nodiscard]] const StageTimes& stage_times() const { return times_; }
 
+  // Breakage: replaces each broken body by its two fragments, between two
+  // steps (docs/breakage.md, "In the engine"). Free spheres: fragment 0 takes
+  // the parent's slot and fragment 1 a new last slot, so no other slot moves;
+  // both inherit the parent's neighbour candidates, wall and membrane entries
+  // (they lie inside the parent, so the Verlet list stays valid) with fresh
+  // history: no rebuild. Clumps: the parent is removed and the fragments added,
+  // and the neighbour list is rebuilt once for the batch. Fragments get half
+  // the parent's force and torque each (their first half kick continues the
+  // parent's acceleration), lineage (parent id, splits + 1), density scaling.
+  // Throws RuntimeFault, before changing anything, if a fragment is not finite
+  // or lies outside the cell (naming the parent).
+  BreakReport apply_breaks(std::span<const SphereBreak> spheres, std::span<const ClumpBreak> clumps,
+                           const FragmentPolicy& policy);
+  // The fragment overlaps being released (gradual policy), for checkpoints.
+  [[nodiscard]] const std::vector<contact::PairRelease>& releases() const { return releases_; }
+  void restore_releases(std::vector<contact::PairRelease> releases) {
+    releases_ = std::move(releases);
+  }
+  [[nodiscard]] const contact::ContactKernel& kernel() const { return *kernel_; }
+
   // Diagnostics (computed on demand, real masses).
   [[nodiscard]] double kinetic_energy() const;             // translational + rotational [J]
   [[nodiscard]] double translational_kinetic_energy() const;  // [J]
@@ -169,6 +221,11 @@ private:
   void finish_forces_and_kick(double half_dt);
   void sum_clump_forces_and_kick(double half_dt);
   void apply_density_scaling();
+  void scale_sphere_inertia(std::size_t slot);
+  void scale_clump_inertia(std::size_t clump);
+  void check_fragments(std::span<const SphereBreak> spheres, std::span<const ClumpBreak> clumps) const;
+  void split_in_place(const SphereBreak& b, const FragmentPolicy& policy, BreakReport& report);
+  void update_releases();
   void membrane_forces();
   // Squared displacement of slot i since the last neighbour rebuild [m^2].
   [[nodiscard]] double squared_displacement(std::size_t i) const {
@@ -206,6 +263,8 @@ private:
   bool membrane_candidates_valid_ = false;
   double membrane_travel_ = 0;  // [m] bound on any node's travel since the candidates were built
   CellState cell_state_;
+  std::vector<contact::PairRelease> releases_;
+  std::vector<std::size_t> rest_indices_;  // pairs whose rest_overlap was set last step
 };
 
 }  // namespace crushdem::engine

@@ -31,7 +31,9 @@ class Simulation;
 
 namespace crushdem::io {
 
-inline constexpr std::uint32_t checkpoint_version = 3;  // 2: clumps, 3: the triaxial cell
+// 2: clumps, 3: the triaxial cell, 4: breakage (lineage arrays, fragment releases;
+// the particle count may differ from the config's)
+inline constexpr std::uint32_t checkpoint_version = 4;
 
 // The triaxial cell's state that carries over from one step to the next
 // beyond the walls (the platens are walls: stored with their points and
@@ -53,6 +55,7 @@ struct Checkpoint {
   contact::PairContacts pairs;  // scratch (per_thread, active) left empty
   contact::WallContacts walls;
   std::optional<CellCheckpoint> cell;              // set iff the simulation has a triaxial cell
+  std::vector<contact::PairRelease> releases;      // fragment overlaps being released
   std::map<std::string, std::string> attachments;  // name -> text
 };
 
@@ -68,9 +71,11 @@ Checkpoint read_checkpoint(const std::filesystem::path& path);
 
 // Puts the checkpoint's state into `sim` (built from the same settings): the
 // clock, every particle array and the id map, the contact history, the walls
-// and the cell (membrane state, servo targets); then marks the stored forces
-// valid and forces a neighbour rebuild at the next step (and a rebuild of the
-// membrane's lookup, which set_state does). Throws InputError if the particle,
+// and the cell (membrane state, servo targets), the fragment releases; then
+// marks the stored forces valid and forces a neighbour rebuild at the next step
+// (and a rebuild of the membrane's lookup, which set_state does). The particle
+// and clump counts may differ from the simulation's (breakage adds particles;
+// the config hash guards against another sample). Throws InputError if the
 // wall or membrane node count differs from the simulation's, or one of the two
 // has a cell and the other not. The contact law is the simulation's: a driver
 // that changes it mid-run (triaxial sample preparation) sets it itself.

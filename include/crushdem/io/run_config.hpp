@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "crushdem/breakage/settings.hpp"
 #include "crushdem/engine/simulation.hpp"
 #include "crushdem/state/particle_store.hpp"
 
@@ -90,6 +91,9 @@ struct RunConfig {
   double escape_factor = 100;          // [-] size of the bounding box, in initial extents
   ParticleFileSettings particles;
   std::optional<TriaxialSettings> triaxial;  // set: a triaxial-cell experiment
+  // [breakage] (triaxial runs): crushing on (docs/breakage.md); needs
+  // simulation.density_scaling = true.
+  std::optional<breakage::CrushingSettings> breakage;
   OutputSettings output;
   // FNV-1a hash of the physics (everything but run length, threads, outputs
   // and the particle file name): a checkpoint only continues a run whose

@@ -38,6 +38,9 @@ struct ClumpInit {
   Quaternion orientation;   // body -> world (normalised on add)
   Vec3 velocity;            // [m/s]
   Vec3 angular_velocity;    // world frame [rad/s]
+  // Lineage (breakage): the parent clump's id and the splits since the original.
+  std::uint64_t parent = std::numeric_limits<std::uint64_t>::max();
+  std::uint16_t splits = 0;
 };
 
 class ClumpStore {
@@ -62,6 +65,11 @@ public:
   std::vector<double> diameter;        // d_e [m]
   std::vector<double> volume;          // exact union volume [m^3]
   std::vector<std::uint64_t> id;       // unique over the run (never reused)
+  // Lineage (breakage, docs/breakage.md): id of the clump it was split from
+  // (no_parent for an original) and the number of splits since the original.
+  static constexpr std::uint64_t no_parent = std::numeric_limits<std::uint64_t>::max();
+  std::vector<std::uint64_t> parent;
+  std::vector<std::uint16_t> splits;
 
   // Members: clump c owns members member_begin[c] .. member_begin[c + 1] - 1.
   std::vector<std::uint32_t> member_begin{0};

@@ -37,6 +37,10 @@ struct SphereInit {
   double wx = 0, wy = 0, wz = 0;  // angular velocity [rad/s]
   double radius = 0;              // [m], > 0
   double density = 0;             // [kg/m^3], > 0
+  // Lineage (breakage): the parent's id (ParticleHandle::key of a free sphere)
+  // and the number of splits since the original particle.
+  std::uint64_t parent = std::numeric_limits<std::uint64_t>::max();
+  std::uint16_t splits = 0;
 };
 
 class ParticleStore {
@@ -57,6 +61,13 @@ public:
   // body: see clump_store.hpp), or no_clump for a free sphere.
   static constexpr std::uint32_t no_clump = std::numeric_limits<std::uint32_t>::max();
   std::vector<std::uint32_t> clump;
+  // Lineage of a free sphere (breakage, docs/breakage.md): the id of the
+  // sphere it was split from (no_parent for an original) and how many splits
+  // separate it from its original particle. Sub-spheres keep the defaults (a
+  // clump's lineage is the ClumpStore's).
+  static constexpr std::uint64_t no_parent = std::numeric_limits<std::uint64_t>::max();
+  std::vector<std::uint64_t> parent;
+  std::vector<std::uint16_t> splits;
 
   [[nodiscard]] std::size_t size() const { return radius.size(); }
   [[nodiscard]] bool empty() const { return radius.empty(); }
@@ -65,6 +76,11 @@ public:
   // Removes the particle; the last slot moves into its place (returns that
   // particle's old slot, or nullopt if nothing moved).
   std::optional<std::uint32_t> remove(ParticleHandle h);
+  // Puts a new particle into `slot` in place of the one there (breakage: a
+  // fragment takes its parent's slot, so no other slot moves). The old handle
+  // dies and the new particle gets a new one (a run-unique key); forces are
+  // zeroed, the clump owner is no_clump. Returns the new handle.
+  ParticleHandle replace(std::uint32_t slot, const SphereInit& init);
 
   [[nodiscard]] bool alive(ParticleHandle h) const;
   // Slot of a live handle, nullopt for a stale or invalid one.
@@ -87,6 +103,7 @@ public:
   void restore_id_map(IdMap ids) { ids_ = std::move(ids); }
 
 private:
+  ParticleHandle new_handle(std::uint32_t slot);
   IdMap ids_;
 };
 

@@ -1,0 +1,48 @@
+#pragma once
+// The settings of crushing (the config's [breakage] table, docs/breakage.md
+// and docs/config.md): the strength model, how often bodies are checked, and
+// what happens to the two fragments' mutual overlap at birth.
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "crushdem/breakage/strength.hpp"
+
+namespace crushdem::breakage {
+
+// How two fragments born overlapping each other interact (docs/breakage.md,
+// "The fragments' overlap").
+enum class FragmentOverlap {
+  // The paper's PFC runs: the ordinary contact law from the first step, the
+  // repulsion absorbed by local damping. With a stiff law the birth overlap
+  // (74 % of a sphere fragment's diameter) stores far more energy than the
+  // assembly holds: measured in docs/breakage.md.
+  full,
+  // The birth overlap is an offset subtracted from the pair's overlap; it
+  // follows the fragments apart (never pushing them) and, with
+  // release_steps > 0, is also released linearly to zero over that many steps.
+  gradual,
+};
+
+struct FragmentPolicy {
+  FragmentOverlap overlap = FragmentOverlap::gradual;  // breakage.overlap = "gradual" | "full"
+  // [steps] forced release of the offset (gradual); 0: it is released only as
+  // the fragments separate (breakage.release_steps)
+  std::uint32_t release_steps = 0;
+};
+
+struct CrushingSettings {
+  WeibullSettings weibull;
+  std::uint64_t seed = 1;              // strengths are a hash of (seed, body id) (breakage.seed)
+  std::uint64_t check_interval = 100;  // [steps] between checks, >= 1 (breakage.check_interval)
+  std::size_t max_breaks_per_check = 0;  // 0: every body at or over its strength breaks
+  std::uint32_t min_contacts = 2;      // bodies with fewer contacts are not checked (breakage.min_contacts)
+  FragmentPolicy policy;
+};
+
+// Throws InputError naming `source` and the key for an invalid value.
+void validate(const CrushingSettings& settings, const std::string& source);
+
+[[nodiscard]] const char* overlap_policy_name(FragmentOverlap overlap);
+
+}  // namespace crushdem::breakage

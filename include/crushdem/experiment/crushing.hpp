@@ -1,0 +1,50 @@
+#pragma once
+// Crushing: the breakage check of a running simulation (DESIGN.md section 3,
+// docs/breakage.md "In the engine"). Every check_interval steps the driver
+// calls check(): each body's average stress tensor from all its contacts
+// (pairs, walls, membrane: experiment/contact_forces.hpp), its octahedral
+// shear stress q, against its Weibull strength (a hash of the run's seed and
+// the body's id: no state to store); bodies with q >= strength split into two
+// fragments along their minor principal stress direction
+// (breakage/splitting.hpp) and the engine takes the fragments in
+// (Simulation::apply_breaks). Bodies are broken in id order, so the result
+// does not depend on the thread count.
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "crushdem/analysis/packing_analysis.hpp"
+#include "crushdem/breakage/settings.hpp"
+#include "crushdem/engine/simulation.hpp"
+
+namespace crushdem::experiment {
+
+struct CrushCheck {
+  std::size_t checked = 0;      // bodies with enough contacts to be checked
+  std::size_t breaks = 0;       // bodies broken at this check
+  double max_stress_ratio = 0;  // largest q / strength among the checked bodies (before breaking)
+  engine::BreakReport report;   // the engine's: overlap energy, rebuild
+};
+
+// The strength id of a body: a free sphere's handle key, a clump's id with the
+// top bit set (so the two id spaces never share a strength).
+[[nodiscard]] std::uint64_t strength_id_of_sphere(std::uint64_t handle_key);
+[[nodiscard]] std::uint64_t strength_id_of_clump(std::uint64_t clump_id);
+
+// Checks every body of `sim` and breaks those at or over their strength.
+CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSettings& settings);
+
+// The paper's packing measures of the current state (analysis/packing_analysis.hpp),
+// over the bodies (free spheres and clumps, d_e and exact volume) and their
+// touching contact points (pair contacts only: walls and membrane are not particles).
+struct PackingMeasures {
+  std::size_t bodies = 0;
+  double d_min = 0, d_max = 0;  // [m] smallest and largest d_e
+  double v_sm_star = 0;         // V_sm / V_S, smallest particles Z_sm <= Z_bg
+  double v_z5_star = 0;         // volume of bodies with <= 5 contact points / V_S
+  std::vector<analysis::PsdRow> psd;
+  analysis::FractalFit fractal;  // automatic range (docs/analysis.md)
+};
+[[nodiscard]] PackingMeasures measure_packing(const engine::Simulation& sim);
+
+}  // namespace crushdem::experiment

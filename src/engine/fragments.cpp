@@ -1,0 +1,413 @@
+// Breakage in the engine: a broken body is replaced by its two fragments
+// between two steps, and the fragments' mutual overlap is released (docs/breakage.md,
+// "In the engine"). The criterion (which bodies break, and how they split) is
+// experiment/crushing.cpp's and breakage/splitting.cpp's; this file only keeps
+// the stores, the contact lists and the broad phase consistent.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <tuple>
+
+#include "crushdem/core/error.hpp"
+#include "crushdem/engine/simulation.hpp"
+
+namespace crushdem::engine {
+
+namespace {
+
+bool finite(const state::SphereInit& s) {
+  for (double v : {s.x, s.y, s.z, s.vx, s.vy, s.vz, s.wx, s.wy, s.wz, s.radius}) {
+    if (!std::isfinite(v)) {
+      return false;
+    }
+  }
+  return s.radius > 0;
+}
+
+bool finite(const state::ClumpInit& c) {
+  for (double v : {c.position.x, c.position.y, c.position.z, c.velocity.x, c.velocity.y, c.velocity.z,
+                   c.angular_velocity.x, c.angular_velocity.y, c.angular_velocity.z, c.orientation.w,
+                   c.orientation.x, c.orientation.y, c.orientation.z, c.diameter}) {
+    if (!std::isfinite(v)) {
+      return false;
+    }
+  }
+  return c.diameter > 0;
+}
+
+state::ParticleHandle handle_of_key(std::uint64_t key) {
+  return {static_cast<std::uint32_t>(key & 0xffffffffu), static_cast<std::uint32_t>(key >> 32)};
+}
+
+}  // namespace
+
+void Simulation::check_fragments(std::span<const SphereBreak> spheres,
+                                 std::span<const ClumpBreak> clumps) const {
+  auto fault = [&](std::uint64_t id, const char* kind, const Vec3& x, const std::string& why) {
+    throw RuntimeFault(fmt::format("step {}, t = {:.6g} s: breaking {} id {} at ({:.6g}, {:.6g}, {:.6g}) m "
+                                   "would create a fragment {}",
+                                   step_, time_, kind, id, x.x, x.y, x.z, why));
+  };
+  auto outside = [&](const Vec3& x) {
+    if (!membrane_) {
+      return false;
+    }
+    const double xs[1] = {x.x};
+    const double ys[1] = {x.y};
+    const double zs[1] = {x.z};
+    return !membrane_->find_leaks(xs, ys, zs).empty();
+  };
+  for (const auto& b : spheres) {
+    const Vec3 parent{particles_.x[b.slot], particles_.y[b.slot], particles_.z[b.slot]};
+    const std::uint64_t id = particles_.handle[b.slot].key();
+    for (const auto& f : b.fragments) {
+      if (!finite(f)) {
+        fault(id, "sphere", parent, "that is not finite (NaN or infinite position, velocity or radius)");
+      }
+      if (outside({f.x, f.y, f.z})) {
+        fault(id, "sphere", parent, fmt::format("outside the cell (centre at ({:.6g}, {:.6g}, {:.6g}) m)",
+                                                f.x, f.y, f.z));
+      }
+    }
+  }
+  for (const auto& b : clumps) {
+    const Vec3 parent{clumps_.x[b.clump], clumps_.y[b.clump], clumps_.z[b.clump]};
+    const std::uint64_t id = clumps_.id[b.clump];
+    for (const auto& f : b.fragments) {
+      if (!finite(f)) {
+        fault(id, "clump", parent, "that is not finite (NaN or infinite pose, velocity or size)");
+      }
+      if (outside(f.position)) {
+        fault(id, "clump", parent,
+              fmt::format("outside the cell (centre of mass at ({:.6g}, {:.6g}, {:.6g}) m)", f.position.x,
+                          f.position.y, f.position.z));
+      }
+    }
+  }
+}
+
+BreakReport Simulation::apply_breaks(std::span<const SphereBreak> spheres,
+                                     std::span<const ClumpBreak> clumps, const FragmentPolicy& policy) {
+  check_fragments(spheres, clumps);
+  BreakReport report;
+  for (const auto& b : spheres) {
+    split_in_place(b, policy, report);
+  }
+  if (clumps.empty()) {
+    return report;
+  }
+
+  // Clumps: remove the parents (in descending slot order, so that the clump
+  // moved into a freed slot is never one still to break), add the fragments,
+  // rebuild the neighbour list once.
+  std::vector<std::size_t> order(clumps.size());
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    order[k] = k;
+  }
+  std::sort(order.begin(), order.end(),
+            [&](std::size_t a, std::size_t b) { return clumps[a].clump > clumps[b].clump; });
+  struct Pending {
+    std::array<state::ClumpInit, 2> fragments;
+    Vec3 force, torque;
+  };
+  std::vector<Pending> pending;
+  for (const std::size_t k : order) {
+    const auto& b = clumps[k];
+    const std::uint32_t c = b.clump;
+    Pending p{b.fragments, 0.5 * Vec3{clumps_.fx[c], clumps_.fy[c], clumps_.fz[c]},
+              0.5 * Vec3{clumps_.tx[c], clumps_.ty[c], clumps_.tz[c]}};
+    for (auto& f : p.fragments) {
+      f.parent = clumps_.id[c];
+      f.splits = static_cast<std::uint16_t>(clumps_.splits[c] + 1);
+    }
+    pending.push_back(p);
+    clumps_.remove(c, particles_);
+  }
+  for (const auto& p : pending) {
+    std::array<std::uint32_t, 2> slot{};
+    for (int f = 0; f < 2; ++f) {
+      slot[f] = clumps_.add(p.fragments[f], particles_);
+      clumps_.fx[slot[f]] = p.force.x;
+      clumps_.fy[slot[f]] = p.force.y;
+      clumps_.fz[slot[f]] = p.force.z;
+      clumps_.tx[slot[f]] = p.torque.x;
+      clumps_.ty[slot[f]] = p.torque.y;
+      clumps_.tz[slot[f]] = p.torque.z;
+      if (settings_.time.density_scaling) {
+        scale_clump_inertia(slot[f]);
+      }
+      clumps_.update_angular_velocity(slot[f]);
+    }
+    // The fragments' overlapping sub-sphere pairs.
+    for (std::size_t a = clumps_.member_begin[slot[0]]; a < clumps_.member_begin[slot[0] + 1]; ++a) {
+      for (std::size_t b = clumps_.member_begin[slot[1]]; b < clumps_.member_begin[slot[1] + 1]; ++b) {
+        const std::uint32_t i = clumps_.member_slot[a];
+        const std::uint32_t j = clumps_.member_slot[b];
+        const double dx = particles_.x[j] - particles_.x[i];
+        const double dy = particles_.y[j] - particles_.y[i];
+        const double dz = particles_.z[j] - particles_.z[i];
+        const double overlap =
+            particles_.radius[i] + particles_.radius[j] - std::sqrt(dx * dx + dy * dy + dz * dz);
+        if (overlap <= 0) {
+          continue;
+        }
+        report.overlap_energy += kernel_->normal_energy(overlap, particles_.radius[i], particles_.radius[j],
+                                                        particles_.mass[i], particles_.mass[j]);
+        report.max_overlap_ratio = std::max(
+            report.max_overlap_ratio, overlap / std::min(particles_.radius[i], particles_.radius[j]));
+        if (policy.overlap == FragmentOverlap::gradual) {
+          releases_.push_back({particles_.handle[i].key(), particles_.handle[j].key(), overlap,
+                               overlap, step_, policy.release_steps});
+        }
+      }
+    }
+    ++report.breaks;
+  }
+  // The element slots moved: rebuild now, so that every list (pairs, walls,
+  // membrane candidates) names the right spheres before anything reads it.
+  force_rebuild_ = true;
+  update_neighbours();
+  report.rebuilt = true;
+  return report;
+}
+
+void Simulation::split_in_place(const SphereBreak& b, const FragmentPolicy& policy, BreakReport& report) {
+  auto& p = particles_;
+  const std::uint32_t s = b.slot;
+  const std::size_t old_size = p.size();
+  const bool incremental = !force_rebuild_ && x_ref_.size() == old_size;
+  // The parent's displacement since the last rebuild: the fragments inherit it
+  // (their reference positions are theirs less it), so the Verlet bound of the
+  // parent's candidates covers them (docs/breakage.md).
+  const Vec3 moved = incremental ? Vec3{p.x[s] - x_ref_[s], p.y[s] - y_ref_[s], p.z[s] - z_ref_[s]}
+                                 : Vec3{};
+  const Vec3 force = 0.5 * Vec3{p.fx[s], p.fy[s], p.fz[s]};
+  const Vec3 torque = 0.5 * Vec3{p.tx[s], p.ty[s], p.tz[s]};
+  const std::uint64_t parent_key = p.handle[s].key();
+  std::array<state::SphereInit, 2> f = b.fragments;
+  for (auto& fragment : f) {
+    fragment.parent = parent_key;
+    fragment.splits = static_cast<std::uint16_t>(p.splits[s] + 1);
+  }
+  // The parent's own releases (it was a fragment whose overlap with a sibling
+  // was still being followed): its effective overlap with that sphere is the
+  // geometric one less the offset, and a fragment must not start deeper than
+  // that (or the grandchildren would be pushed off their uncle at full force).
+  struct Inherited {
+    std::uint64_t other;
+    double effective;  // [m] the parent's overlap with `other` beyond its offset
+  };
+  std::vector<Inherited> inherited;
+  for (const auto& r : releases_) {
+    if (r.key_a != parent_key && r.key_b != parent_key) {
+      continue;
+    }
+    const std::uint64_t other = r.key_a == parent_key ? r.key_b : r.key_a;
+    if (const auto o = p.slot_of(handle_of_key(other))) {
+      const double d = norm(Vec3{p.x[*o] - p.x[s], p.y[*o] - p.y[s], p.z[*o] - p.z[s]});
+      inherited.push_back({other, p.radius[s] + p.radius[*o] - d - r.offset});
+    }
+  }
+  const state::ParticleHandle h0 = p.replace(s, f[0]);
+  const state::ParticleHandle h1 = p.add(f[1]);
+  const auto n = static_cast<std::uint32_t>(old_size);
+  for (const auto& in : inherited) {
+    const auto o = p.slot_of(handle_of_key(in.other));
+    for (const auto& [slot, h] : {std::pair{s, h0}, std::pair{n, h1}}) {
+      const double d = norm(Vec3{p.x[*o] - p.x[slot], p.y[*o] - p.y[slot], p.z[*o] - p.z[slot]});
+      const double excess = p.radius[slot] + p.radius[*o] - d - std::max(in.effective, 0.0);
+      if (excess > 0) {
+        releases_.push_back({h.key(), in.other, excess, excess, step_, policy.release_steps});
+      }
+    }
+  }
+  for (const std::uint32_t slot : {s, n}) {
+    p.fx[slot] = force.x;
+    p.fy[slot] = force.y;
+    p.fz[slot] = force.z;
+    p.tx[slot] = torque.x;
+    p.ty[slot] = torque.y;
+    p.tz[slot] = torque.z;
+    if (settings_.time.density_scaling) {
+      scale_sphere_inertia(slot);
+    }
+  }
+
+  // The fragments' mutual overlap.
+  const double dx = p.x[n] - p.x[s];
+  const double dy = p.y[n] - p.y[s];
+  const double dz = p.z[n] - p.z[s];
+  const double overlap = p.radius[s] + p.radius[n] - std::sqrt(dx * dx + dy * dy + dz * dz);
+  if (overlap > 0) {
+    report.overlap_energy += kernel_->normal_energy(overlap, p.radius[s], p.radius[n], p.mass[s], p.mass[n]);
+    report.max_overlap_ratio = std::max(report.max_overlap_ratio, overlap / std::min(p.radius[s], p.radius[n]));
+    if (policy.overlap == FragmentOverlap::gradual) {
+      releases_.push_back({h0.key(), h1.key(), overlap, overlap, step_, policy.release_steps});
+    }
+  }
+  ++report.breaks;
+  if (!incremental) {
+    force_rebuild_ = true;
+    return;
+  }
+
+  // Reference positions of the fragments.
+  x_ref_[s] = p.x[s] - moved.x;
+  y_ref_[s] = p.y[s] - moved.y;
+  z_ref_[s] = p.z[s] - moved.z;
+  x_ref_.push_back(p.x[n] - moved.x);
+  y_ref_.push_back(p.y[n] - moved.y);
+  z_ref_.push_back(p.z[n] - moved.z);
+
+  // Pairs: the parent's entries become fragment 0's (fresh history); fragment
+  // 1 gets a copy of each, (other, n) since n is the largest slot, and the
+  // sibling pair (s, n). The new entries are merged in (i, j) order, which the
+  // kernel's thread partition needs.
+  struct Entry {
+    std::uint32_t i, j;
+    std::uint64_t ki, kj;
+  };
+  std::vector<Entry> added;
+  auto& pc = pairs_;
+  for (std::size_t k = 0; k < pc.size(); ++k) {
+    if (pc.i[k] != s && pc.j[k] != s) {
+      continue;
+    }
+    const bool first = pc.i[k] == s;
+    (first ? pc.key_i[k] : pc.key_j[k]) = h0.key();
+    pc.sx[k] = pc.sy[k] = pc.sz[k] = 0;
+    pc.contact_stamp[k] = 0;
+    const std::uint32_t other = first ? pc.j[k] : pc.i[k];
+    added.push_back({other, n, first ? pc.key_j[k] : pc.key_i[k], h1.key()});
+  }
+  added.push_back({s, n, h0.key(), h1.key()});
+  std::sort(added.begin(), added.end(),
+            [](const Entry& u, const Entry& v) { return std::tie(u.i, u.j) < std::tie(v.i, v.j); });
+  const std::size_t total = pc.size() + added.size();
+  contact::PairContacts merged;
+  merged.stamp = pc.stamp;
+  for (auto* v : {&merged.i, &merged.j}) {
+    v->reserve(total);
+  }
+  std::size_t a = 0;
+  for (std::size_t k = 0; k <= pc.size(); ++k) {
+    const bool more = k < pc.size();
+    while (a < added.size() &&
+           (!more || std::tie(added[a].i, added[a].j) < std::tie(pc.i[k], pc.j[k]))) {
+      merged.i.push_back(added[a].i);
+      merged.j.push_back(added[a].j);
+      merged.key_i.push_back(added[a].ki);
+      merged.key_j.push_back(added[a].kj);
+      merged.sx.push_back(0);
+      merged.sy.push_back(0);
+      merged.sz.push_back(0);
+      merged.contact_stamp.push_back(0);
+      ++a;
+    }
+    if (!more) {
+      break;
+    }
+    merged.i.push_back(pc.i[k]);
+    merged.j.push_back(pc.j[k]);
+    merged.key_i.push_back(pc.key_i[k]);
+    merged.key_j.push_back(pc.key_j[k]);
+    merged.sx.push_back(pc.sx[k]);
+    merged.sy.push_back(pc.sy[k]);
+    merged.sz.push_back(pc.sz[k]);
+    merged.contact_stamp.push_back(pc.contact_stamp[k]);
+  }
+  pc.i.swap(merged.i);
+  pc.j.swap(merged.j);
+  pc.key_i.swap(merged.key_i);
+  pc.key_j.swap(merged.key_j);
+  pc.sx.swap(merged.sx);
+  pc.sy.swap(merged.sy);
+  pc.sz.swap(merged.sz);
+  pc.contact_stamp.swap(merged.contact_stamp);
+  pc.rest_overlap.clear();  // update_releases() sets it again for the new order
+  rest_indices_.clear();
+
+  // Walls: same for the (sphere, wall) entries (sorted by slot: n goes last).
+  auto& w = walls_;
+  const std::size_t entries = w.size();
+  for (std::size_t e = 0; e < entries; ++e) {
+    if (w.slot[e] != s) {
+      continue;
+    }
+    w.key[e] = h0.key();
+    w.sx[e] = w.sy[e] = w.sz[e] = 0;
+    w.fx[e] = w.fy[e] = w.fz[e] = 0;
+    w.touching[e] = 0;
+    w.slot.push_back(n);
+    w.wall.push_back(w.wall[e]);
+    w.key.push_back(h1.key());
+    for (auto* v : {&w.sx, &w.sy, &w.sz, &w.fx, &w.fy, &w.fz}) {
+      v->push_back(0);
+    }
+    w.touching.push_back(0);
+  }
+  // Membrane candidates (ascending slots: n goes last).
+  if (membrane_ && membrane_candidates_valid_ &&
+      std::binary_search(membrane_candidates_.begin(), membrane_candidates_.end(), s)) {
+    membrane_candidates_.push_back(n);
+  }
+}
+
+void Simulation::update_releases() {
+  // The offset of each fragment pair being released, for the force evaluation
+  // of step step_ + 1 (contact_store.hpp, PairRelease): the least of its last
+  // value, the pair's overlap now, and the forced schedule. A record ends when
+  // the offset reaches zero (the fragments separated, or the schedule is
+  // over), one of its spheres broke again, or the pair left the candidate list.
+  auto& pc = pairs_;
+  auto& p = particles_;
+  if (pc.rest_overlap.size() == pc.size()) {
+    for (const std::size_t k : rest_indices_) {
+      pc.rest_overlap[k] = 0;
+    }
+  } else {
+    pc.rest_overlap.assign(pc.size(), 0.0);
+  }
+  rest_indices_.clear();
+  std::size_t kept = 0;
+  for (auto r : releases_) {
+    const auto a = p.slot_of(handle_of_key(r.key_a));
+    const auto b = p.slot_of(handle_of_key(r.key_b));
+    if (!a || !b) {
+      continue;
+    }
+    const std::size_t k = pc.find(std::min(*a, *b), std::max(*a, *b));
+    if (k == pc.size()) {
+      continue;
+    }
+    const double dx = p.x[*b] - p.x[*a];
+    const double dy = p.y[*b] - p.y[*a];
+    const double dz = p.z[*b] - p.z[*a];
+    const double now = p.radius[*a] + p.radius[*b] - std::sqrt(dx * dx + dy * dy + dz * dz);
+    if (now <= 0) {
+      continue;  // separated: the record has done its work
+    }
+    // Just beyond the overlap now (by 1e-9 of the smaller radius), so a pair
+    // that is being followed apart is not a contact at zero force.
+    double offset = std::min(r.offset, now + 1e-9 * std::min(p.radius[*a], p.radius[*b]));
+    if (r.steps > 0) {
+      const std::uint64_t age = step_ + 1 - r.birth_step;
+      offset = std::min(offset, r.birth_overlap * (1.0 - static_cast<double>(age) / static_cast<double>(r.steps)));
+    }
+    if (offset <= 0) {
+      continue;
+    }
+    r.offset = offset;
+    pc.rest_overlap[k] = offset;
+    rest_indices_.push_back(k);
+    releases_[kept++] = r;
+  }
+  releases_.resize(kept);
+  if (releases_.empty()) {
+    pc.rest_overlap.clear();  // the kernel's fast path again
+    rest_indices_.clear();
+  }
+}
+
+}  // namespace crushdem::engine

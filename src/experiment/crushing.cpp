@@ -1,0 +1,133 @@
+#include "crushdem/experiment/crushing.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include "crushdem/breakage/splitting.hpp"
+#include "crushdem/breakage/strength.hpp"
+#include "crushdem/experiment/contact_forces.hpp"
+
+namespace crushdem::experiment {
+
+std::uint64_t strength_id_of_sphere(std::uint64_t handle_key) { return handle_key & ~(1ull << 63); }
+std::uint64_t strength_id_of_clump(std::uint64_t clump_id) { return clump_id | 1ull << 63; }
+
+CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSettings& settings) {
+  CrushCheck out;
+  const auto contacts = contact_forces(sim);
+  const auto stresses = particle_stress(contacts, sim);
+  const auto& p = sim.particles();
+  const auto& cl = sim.clumps();
+
+  // The bodies in body_index order: free spheres by slot, then clumps.
+  struct Candidate {
+    std::uint64_t id;     // strength id: the break order
+    std::size_t body;     // index into `stresses`
+    std::uint32_t slot;   // sphere slot or clump slot
+    bool clump;
+    double ratio;         // q / strength
+  };
+  std::vector<Candidate> broken;
+  std::size_t body = 0;
+  auto consider = [&](std::uint64_t id, std::uint32_t slot, bool is_clump, double d) {
+    const auto& s = stresses[body];
+    if (s.contacts >= settings.min_contacts) {
+      ++out.checked;
+      const double strength = breakage::strength_of(settings.weibull, settings.seed, id, d);
+      const double ratio = s.principal.octahedral_shear_stress / strength;
+      out.max_stress_ratio = std::max(out.max_stress_ratio, ratio);
+      if (ratio >= 1) {
+        broken.push_back({id, body, slot, is_clump, ratio});
+      }
+    }
+    ++body;
+  };
+  for (std::uint32_t i = 0; i < p.size(); ++i) {
+    if (p.clump[i] == state::ParticleStore::no_clump) {
+      consider(strength_id_of_sphere(p.handle[i].key()), i, false, 2 * p.radius[i]);
+    }
+  }
+  for (std::uint32_t c = 0; c < cl.size(); ++c) {
+    consider(strength_id_of_clump(cl.id[c]), c, true, cl.diameter[c]);
+  }
+  if (broken.empty()) {
+    return out;
+  }
+  if (settings.max_breaks_per_check > 0 && broken.size() > settings.max_breaks_per_check) {
+    // The most overstressed first (ties by id, so the choice is deterministic).
+    std::sort(broken.begin(), broken.end(), [](const Candidate& a, const Candidate& b) {
+      return a.ratio != b.ratio ? a.ratio > b.ratio : a.id < b.id;
+    });
+    broken.resize(settings.max_breaks_per_check);
+  }
+  std::sort(broken.begin(), broken.end(), [](const Candidate& a, const Candidate& b) { return a.id < b.id; });
+
+  std::vector<engine::SphereBreak> spheres;
+  std::vector<engine::ClumpBreak> clumps;
+  for (const auto& b : broken) {
+    const Vec3& minor = stresses[b.body].principal.directions[2];
+    if (b.clump) {
+      const auto split = breakage::split_clump(cl.shapes, breakage::clump_parent(cl, b.slot), minor);
+      clumps.push_back({b.slot, split.fragments});
+    } else {
+      const std::uint32_t i = b.slot;
+      breakage::SphereParent parent;
+      parent.position = {p.x[i], p.y[i], p.z[i]};
+      parent.velocity = {p.vx[i], p.vy[i], p.vz[i]};
+      parent.angular_velocity = {p.wx[i], p.wy[i], p.wz[i]};
+      parent.radius = p.radius[i];
+      parent.density = p.mass[i] / (4.0 / 3.0 * std::numbers::pi * p.radius[i] * p.radius[i] * p.radius[i]);
+      spheres.push_back({i, breakage::split_sphere(parent, minor).fragments});
+    }
+  }
+  out.report = sim.apply_breaks(spheres, clumps, settings.policy);
+  out.breaks = out.report.breaks;
+  return out;
+}
+
+PackingMeasures measure_packing(const engine::Simulation& sim) {
+  const auto& p = sim.particles();
+  const auto& cl = sim.clumps();
+  const state::BodyIndex index = state::body_index(p, cl);
+  analysis::ParticleSet set;
+  set.diameter.reserve(index.bodies);
+  set.volume.reserve(index.bodies);
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.clump[i] == state::ParticleStore::no_clump) {
+      const double r = p.radius[i];
+      set.diameter.push_back(2 * r);
+      set.volume.push_back(4.0 / 3.0 * std::numbers::pi * r * r * r);
+    }
+  }
+  for (std::size_t c = 0; c < cl.size(); ++c) {
+    set.diameter.push_back(cl.diameter[c]);
+    set.volume.push_back(cl.volume[c]);
+  }
+  std::vector<analysis::ContactPair> contacts;
+  const auto& pairs = sim.pair_contacts();
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (pairs.touching(k)) {
+      const std::uint32_t a = index.body_of_element[pairs.i[k]];
+      const std::uint32_t b = index.body_of_element[pairs.j[k]];
+      if (a != b) {
+        contacts.emplace_back(a, b);
+      }
+    }
+  }
+  PackingMeasures m;
+  m.bodies = set.size();
+  if (set.size() == 0) {
+    return m;
+  }
+  m.d_min = *std::min_element(set.diameter.begin(), set.diameter.end());
+  m.d_max = *std::max_element(set.diameter.begin(), set.diameter.end());
+  m.v_sm_star = analysis::smallest_particles(set, contacts).v_sm_star;
+  m.v_z5_star = analysis::low_coordination_particles(set, contacts, 5).volume_star;
+  m.psd = analysis::particle_size_distribution(set);
+  m.fractal = analysis::fit_fractal_dimension(m.psd, 0, 0);
+  return m;
+}
+
+}  // namespace crushdem::experiment

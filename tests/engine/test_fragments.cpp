@@ -1,0 +1,269 @@
+// Breakage in the engine (issue 6, docs/breakage.md "In the engine"): a broken
+// sphere replaced by its two fragments between steps. Mass and momentum are
+// conserved exactly, lineage is recorded, the incremental neighbour list
+// (fragments inherit the parent's candidates) never misses a contact, the
+// overlap policies inject what they say (full: the law's elastic energy of the
+// birth overlap, closed form for the linear law; gradual: nothing), and a
+// fragment of a fragment is not pushed off its uncle.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <set>
+#include <utility>
+#include <vector>
+
+#include "crushdem/breakage/splitting.hpp"
+#include "crushdem/contact/broad_phase.hpp"
+#include "crushdem/engine/simulation.hpp"
+
+namespace {
+
+using crushdem::Vec3;
+using crushdem::breakage::FragmentOverlap;
+using crushdem::breakage::FragmentPolicy;
+using crushdem::engine::Simulation;
+using crushdem::engine::SimulationSettings;
+using crushdem::engine::SphereBreak;
+using crushdem::state::ParticleStore;
+using crushdem::state::SphereInit;
+
+constexpr double density = 2650;  // kg/m^3
+constexpr double kn = 1e5;        // N/m
+
+SimulationSettings free_space(double alpha = 0) {
+  SimulationSettings s;
+  s.gravity = {0, 0, 0};
+  s.contact.law = "linear";
+  s.contact.normal_stiffness = kn;
+  s.contact.friction = 0.5;
+  s.local_damping = alpha;
+  s.time.safety_factor = 0.2;
+  s.time.density_scaling = true;
+  return s;
+}
+
+SphereInit sphere(Vec3 x, double r, Vec3 v = {}, Vec3 w = {}) {
+  SphereInit s;
+  s.x = x.x;
+  s.y = x.y;
+  s.z = x.z;
+  s.vx = v.x;
+  s.vy = v.y;
+  s.vz = v.z;
+  s.wx = w.x;
+  s.wy = w.y;
+  s.wz = w.z;
+  s.radius = r;
+  s.density = density;
+  return s;
+}
+
+// The break of the sphere in `slot` along `n`, as experiment/crushing does it.
+SphereBreak break_of(const Simulation& sim, std::uint32_t slot, Vec3 n) {
+  const auto& p = sim.particles();
+  crushdem::breakage::SphereParent parent;
+  parent.position = {p.x[slot], p.y[slot], p.z[slot]};
+  parent.velocity = {p.vx[slot], p.vy[slot], p.vz[slot]};
+  parent.angular_velocity = {p.wx[slot], p.wy[slot], p.wz[slot]};
+  parent.radius = p.radius[slot];
+  parent.density = density;
+  return {slot, crushdem::breakage::split_sphere(parent, n).fragments};
+}
+
+double total_mass(const ParticleStore& p) {
+  double m = 0;
+  for (double v : p.mass) {
+    m += v;
+  }
+  return m;
+}
+
+Vec3 momentum(const ParticleStore& p) {
+  Vec3 m;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    m += p.mass[i] * Vec3{p.vx[i], p.vy[i], p.vz[i]};
+  }
+  return m;
+}
+
+double max_speed(const ParticleStore& p) {
+  double v = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    v = std::max(v, std::sqrt(p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]));
+  }
+  return v;
+}
+
+// A random loose cloud of spheres (radii 0.5-1 mm, gaps >= 0) with random velocities.
+ParticleStore cloud(int count, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0, 1);
+  ParticleStore p;
+  std::vector<std::pair<Vec3, double>> placed;
+  const double box = 0.012;
+  while (static_cast<int>(placed.size()) < count) {
+    const double r = 0.5e-3 + 0.5e-3 * u(rng);
+    const Vec3 x{box * u(rng), box * u(rng), box * u(rng)};
+    bool free = true;
+    for (const auto& [y, ry] : placed) {
+      free = free && crushdem::norm(x - y) >= r + ry;
+    }
+    if (free) {
+      placed.emplace_back(x, r);
+      p.add(sphere(x, r, {0.05 * (u(rng) - 0.5), 0.05 * (u(rng) - 0.5), 0.05 * (u(rng) - 0.5)}));
+    }
+  }
+  return p;
+}
+
+TEST(Fragments, MassMomentumAndLineageAreKept) {
+  ParticleStore p;
+  p.add(sphere({0, 0, 0}, 1e-3, {0.01, -0.02, 0.005}, {3, 1, -2}));
+  p.add(sphere({2.5e-3, 0, 0}, 1e-3, {-0.01, 0, 0}));
+  Simulation sim(free_space(), std::move(p));
+  sim.run(10);
+  const double mass = total_mass(sim.particles());
+  const Vec3 mom = momentum(sim.particles());
+  const auto parent_key = sim.particles().handle[0].key();
+  const auto report =
+      sim.apply_breaks(std::vector{break_of(sim, 0, {0, 0, 1})}, {}, FragmentPolicy{});
+  const auto& q = sim.particles();
+  ASSERT_EQ(q.size(), 3u);
+  EXPECT_EQ(report.breaks, 1u);
+  EXPECT_NEAR(total_mass(q), mass, 1e-12 * mass);
+  const Vec3 after = momentum(q);
+  EXPECT_NEAR(after.x, mom.x, 1e-12 * mass);
+  EXPECT_NEAR(after.y, mom.y, 1e-12 * mass);
+  EXPECT_NEAR(after.z, mom.z, 1e-12 * mass);
+  // Fragment 0 took the parent's slot, fragment 1 is last; the other sphere kept its slot.
+  for (const std::uint32_t s : {0u, 2u}) {
+    EXPECT_EQ(q.parent[s], parent_key);
+    EXPECT_EQ(q.splits[s], 1);
+    EXPECT_NEAR(q.radius[s], 1e-3 * std::cbrt(0.5), 1e-15);
+  }
+  EXPECT_EQ(q.splits[1], 0);
+  EXPECT_EQ(q.parent[1], ParticleStore::no_parent);
+  EXPECT_FALSE(q.alive(crushdem::state::ParticleHandle{static_cast<std::uint32_t>(parent_key & 0xffffffffu),
+                                                        static_cast<std::uint32_t>(parent_key >> 32)}));
+  // Birth overlap 2 r_f - 2 (r - r_f) = (4 2^(-1/3) - 2) r; its linear-law energy k delta^2 / 2.
+  const double delta = (4 * std::cbrt(0.5) - 2) * 1e-3;
+  EXPECT_NEAR(report.overlap_energy, 0.5 * kn * delta * delta, 1e-12);
+  EXPECT_NEAR(report.max_overlap_ratio, delta / (1e-3 * std::cbrt(0.5)), 1e-12);
+  EXPECT_FALSE(report.rebuilt);
+}
+
+// The Verlet guarantee after incremental breaks: at every later step until the
+// next rebuild, every overlapping pair (brute force) is in the candidate list.
+TEST(Fragments, InheritedCandidatesMissNoContact) {
+  auto settings = free_space();
+  settings.neighbour_skin = 0.4e-3;
+  Simulation sim(settings, cloud(120, 7));
+  sim.run(50);
+  std::vector<SphereBreak> breaks;
+  for (std::uint32_t s : {3u, 17u, 40u, 41u, 99u}) {
+    breaks.push_back(break_of(sim, s, Vec3{1.0 * s, 2, -1}));
+  }
+  const std::size_t builds = sim.broad_phase().builds();
+  sim.apply_breaks(breaks, {}, FragmentPolicy{FragmentOverlap::gradual, 3000});
+  ASSERT_EQ(sim.particles().size(), 125u);
+  int checked = 0;
+  for (int k = 0; k < 400 && sim.broad_phase().builds() == builds; ++k) {
+    sim.step();
+    if (sim.broad_phase().builds() != builds) {
+      break;
+    }
+    const auto& p = sim.particles();
+    const auto all = crushdem::contact::brute_force_pairs(
+        {p.x.data(), p.y.data(), p.z.data(), p.radius.data(), p.size()}, 0.0);
+    const auto& pc = sim.pair_contacts();
+    std::set<std::pair<std::uint32_t, std::uint32_t>> listed;
+    for (std::size_t q = 0; q < pc.size(); ++q) {
+      ASSERT_LT(pc.i[q], pc.j[q]);
+      if (q > 0) {
+        ASSERT_TRUE(std::pair(pc.i[q - 1], pc.j[q - 1]) < std::pair(pc.i[q], pc.j[q]));
+      }
+      listed.insert({pc.i[q], pc.j[q]});
+    }
+    for (const auto& pair : all) {
+      ASSERT_TRUE(listed.count({pair.i, pair.j})) << "pair " << pair.i << "-" << pair.j << " at step " << k;
+    }
+    ++checked;
+  }
+  EXPECT_GT(checked, 20);  // steps checked before the list was rebuilt
+}
+
+// The full policy releases the birth overlap through the contact law: without
+// damping the fragments' kinetic energy is the overlap's elastic energy; the
+// gradual policy (offset following the fragments) injects nothing.
+TEST(Fragments, FullReleasesTheOverlapEnergyGradualNone) {
+  for (const auto overlap : {FragmentOverlap::full, FragmentOverlap::gradual}) {
+    ParticleStore p;
+    p.add(sphere({0, 0, 0}, 1e-3));
+    auto settings = free_space();
+    settings.time.density_scaling = false;
+    settings.time.timestep = 1e-7;
+    Simulation sim(settings, std::move(p));
+    const auto report = sim.apply_breaks(std::vector{break_of(sim, 0, {1, 0, 0})}, {},
+                                         FragmentPolicy{overlap, 0});
+    sim.run(20000);
+    const double ke = sim.kinetic_energy();
+    if (overlap == FragmentOverlap::full) {
+      EXPECT_NEAR(ke, report.overlap_energy, 1e-3 * report.overlap_energy);
+      EXPECT_EQ(sim.releases().size(), 0u);
+    } else {
+      EXPECT_EQ(ke, 0.0);
+      EXPECT_EQ(sim.releases().size(), 1u);  // still overlapping, still followed
+      EXPECT_EQ(sim.contact_count(), 0u);    // and not a contact at zero force
+    }
+  }
+}
+
+// A forced release over N steps separates the fragments with a peak speed far
+// below the full policy's (which is the overlap energy's sqrt(2 E / m)).
+TEST(Fragments, ForcedGradualReleaseIsGentle) {
+  double peak[2] = {0, 0};
+  int k = 0;
+  for (const std::uint32_t steps : {0u, 20000u}) {
+    ParticleStore p;
+    p.add(sphere({0, 0, 0}, 1e-3));
+    auto settings = free_space(0.7);
+    Simulation sim(settings, std::move(p));
+    const auto policy = steps == 0 ? FragmentPolicy{FragmentOverlap::full, 0}
+                                   : FragmentPolicy{FragmentOverlap::gradual, steps};
+    sim.apply_breaks(std::vector{break_of(sim, 0, {0, 1, 0})}, {}, policy);
+    for (int s = 0; s < 25000; ++s) {
+      sim.step();
+      peak[k] = std::max(peak[k], max_speed(sim.particles()));
+    }
+    // Both end apart (no overlap left): the forced schedule ran out.
+    const auto& q = sim.particles();
+    const double d = crushdem::norm(Vec3{q.x[1] - q.x[0], q.y[1] - q.y[0], q.z[1] - q.z[0]});
+    EXPECT_GE(d, q.radius[0] + q.radius[1] - 1e-9) << "steps " << steps;
+    EXPECT_TRUE(sim.releases().empty());
+    ++k;
+  }
+  EXPECT_LT(peak[1], 0.05 * peak[0]);
+}
+
+// A fragment that breaks while its overlap with its sibling is still being
+// followed: its own fragments start no deeper into that sibling (their uncle)
+// than it was, so nothing is pushed off.
+TEST(Fragments, GrandchildrenAreNotPushedOffTheirUncle) {
+  ParticleStore p;
+  p.add(sphere({0, 0, 0}, 1e-3));
+  Simulation sim(free_space(), std::move(p));
+  const FragmentPolicy follow{FragmentOverlap::gradual, 0};
+  sim.apply_breaks(std::vector{break_of(sim, 0, {1, 0, 0})}, {}, follow);
+  sim.run(10);
+  sim.apply_breaks(std::vector{break_of(sim, 0, {0.3, 1, 0.2})}, {}, follow);
+  ASSERT_EQ(sim.particles().size(), 3u);
+  EXPECT_GE(sim.releases().size(), 2u);
+  sim.run(5000);
+  EXPECT_LT(sim.kinetic_energy(), 1e-20);
+  EXPECT_LT(max_speed(sim.particles()), 1e-9);
+}
+
+}  // namespace

@@ -1,0 +1,868 @@
+#!/usr/bin/python3
+"""Validate a crushing run (isotropic compression with breakage) against de Bono & McDowell.
+
+Usage:  /usr/bin/python3 tools/crushing_validation.py RUN_DIR [--out DIR] [--json-only]
+
+Needs Debian's python3-numpy and python3-matplotlib, i.e. /usr/bin/python3 (Python 3.11:
+tomllib is used for the config; a minimal parser stands in where it is missing).
+
+Reads (written by `crushdem run` with a [triaxial] section and [breakage] on):
+
+  RUN_DIR/states.csv     header line, one row per equilibrated stress stage (stage 0 = the
+                         prepared sample), columns found by name in any order, extra columns
+                         ignored. Required: stage, p [Pa], e, particles, breaks (cumulative
+                         breakage events), wall_s [s, of the stage], d_min [m], v_sm_star,
+                         v_z5_star, fractal_d, fractal_r2, fractal_decades. Used where
+                         present: v_solid [m^3], target_stress [Pa], converged (0/1). The
+                         columns v_sm_star, v_z5_star and fractal_* may be NaN (written nan,
+                         NaN or left empty) where undefined.
+  RUN_DIR/psd/stage-NNN.csv
+                         the size distribution of stage NNN (3 digits):
+                         diameter,count,percent_finer,number_larger, one row per distinct size
+                         ascending (diameter [m]; percent of the mass with d <= diameter;
+                         N(L > diameter)). The last stage's is always read (d_max, Fig. 6);
+                         those drawn in Fig. 5 when figures are made.
+  RUN_DIR/config.toml    the run's config: [breakage] weibull_modulus m (3.3 when absent; a
+                         missing file gives a warning and m = 3.3)
+  RUN_DIR/summary.json   optional: its "wall_s" is the run's wall time when it is a number;
+                         otherwise the sum of states.csv's wall_s
+
+Rules (also in docs/validation.md, "How the figures are made"):
+
+  Compression law   b = 3/m; compression_law_slope = -1/(2b) (paper eqs. 1-2: e ~ p^(-1/(2b))
+                    on the NCL), i.e. -m/6.
+  Yield             yield_p = p of the first stage whose cumulative breaks exceed 1 % of the
+                    initial particle count (stage 0's `particles`); null when no stage does.
+  NCL               the stages at or after the yield stage with p >= 2 yield_p, i.e. at least
+                    log10 2 = 0.3 decades beyond yield: the yield stage and those just after it
+                    are the bend from the elastic line onto the NCL and would flatten the
+                    slope. ncl_slope = least-squares slope of log10 e against log10 p over
+                    them (with ncl_r2, ncl_points and the p range ncl_p_min / ncl_p_max);
+                    stages with p <= 0 or e <= 0 are left out. Fewer than 3 points: null and
+                    a warning. Unconverged stages (converged = 0) are fitted but ringed in the
+                    figure and listed (unconverged_stages).
+  Fractal           fractal_d, fractal_r2, fractal_fit_decades = the last stage's fractal_d,
+                    fractal_r2, fractal_decades (the C++ analysis library's fit). As a check,
+                    fractal_d_psd is the least-squares -slope of log10 N(L > d) against log10 d
+                    of the last stage's PSD over [d_hi 10^-decades, d_hi], d_hi = the largest
+                    size with N(L > d) >= 10 (the library's coarse end, docs/analysis.md); a
+                    difference above 0.05 from fractal_d is warned about (then the C++ range
+                    was not this one).
+  e vs V_sm*        through-origin least squares e = c V_sm* over the stages with breaks > 0
+                    (breakage has started; before it the sample is uniform and V_sm* = 1):
+                    evsm_slope = c = sum(x e) / sum(x^2), evsm_r2 = 1 - SS_res / SS_tot with
+                    SS_tot about the mean of e (can be negative); stages with a NaN V_sm* are
+                    left out; fewer than 3 points: null and a warning. The same with
+                    v_z5_star (the older Z <= 5 criterion): evz5_slope, evz5_r2.
+  Checks (PASS/FAIL in validation.md and *_pass in the JSON; an undefined value fails):
+                    ncl_pass: |ncl_slope - compression_law_slope| <= 15 % of
+                    |compression_law_slope|; fractal_pass: |fractal_d - 2.5| <= 0.15 over
+                    fractal_fit_decades >= 1; evsm_pass: evsm_r2 >= 0.95.
+
+Writes, unless --json-only, into RUN_DIR (or --out DIR), PNG at 150 dpi:
+
+  fig4_e_log_p.png   (a) e against p (log p), (b) log e against log p: the stages, the NCL fit
+                     over its p range, a line of the compression law's slope through the same
+                     centroid (so the two differ only in slope), the yield stress and 2 yield_p
+  fig5_psd.png       percent finer by mass against d (log d) as steps (each distinct size is a
+                     jump), for the first stage, up to 4 intermediate stages (among the stages
+                     with breaks > 0, evenly spread by index) and the last (paper Fig. 5)
+  fig6_fractal.png   N(L > d) against d, log-log, of the last stage: the points (N = 0, the
+                     largest size, has no logarithm), the fit range shaded, a line of slope
+                     -fractal_d through the centroid (mean log d, mean log N) of the points in
+                     that range (a least-squares line passes through the centroid of what it
+                     fits, so with the library's range this is its fitted line), and a line of
+                     slope -2.5 (the paper's D) through the point 0.5 decade above that
+                     centroid, offset so the two stay apart (paper Fig. 6)
+  fig7_e_vsm.png     (a) e against V_sm* with the through-origin fit and R^2 (paper Fig. 7),
+                     (b) e against the Z <= 5 volume fraction with its fit; stages before
+                     breakage drawn hollow (not fitted)
+  validation.md      the checks (paper against this run, PASS/FAIL), the figures, every
+                     JSON value
+  validation.json    the JSON line below
+
+and prints on stdout, as its LAST line, one line of JSON with the keys listed in JSON_KEYS
+(NaN / undefined written as null). Warnings go to stderr.
+
+Every output is written to a temporary name beside its target and renamed over it; the
+output holds no timestamps, so validations of the same run compare equal.
+
+Exit status: 0 done (also for a run without breakage: its values are null); 2 a missing or
+malformed input (the message names the file, line and column); 1 anything else (a
+traceback is printed).
+"""
+import argparse
+import csv
+import json
+import math
+import os
+import re
+import sys
+
+import numpy as np
+
+try:
+    import tomllib
+except ImportError:  # Python < 3.11
+    tomllib = None
+
+REQUIRED_COLUMNS = ["stage", "p", "e", "particles", "breaks", "wall_s", "d_min", "v_sm_star",
+                    "v_z5_star", "fractal_d", "fractal_r2", "fractal_decades"]
+OPTIONAL_COLUMNS = ["v_solid", "target_stress", "converged"]
+NULLABLE_COLUMNS = {"v_sm_star", "v_z5_star", "fractal_d", "fractal_r2", "fractal_decades",
+                    "v_solid", "target_stress"}
+PSD_COLUMNS = ["diameter", "count", "percent_finer", "number_larger"]
+
+DEFAULT_WEIBULL_MODULUS = 3.3
+YIELD_BREAK_FRACTION = 0.01  # breaks > 1 % of the initial particle count: yield
+NCL_START_FACTOR = 2.0  # the NCL is fitted from NCL_START_FACTOR x yield_p
+MIN_FIT_POINTS = 3
+FRACTAL_COARSE_COUNT = 10  # d_hi: the largest size with N(L > d) >= this (docs/analysis.md)
+PAPER_D = 2.5
+NCL_TOLERANCE = 0.15  # relative
+D_TOLERANCE = 0.15
+D_MIN_DECADES = 1.0
+EVSM_MIN_R2 = 0.95
+PSD_INTERMEDIATE = 4
+
+JSON_KEYS = ["ncl_slope", "compression_law_slope", "ncl_points", "ncl_r2", "ncl_p_min",
+             "ncl_p_max", "ncl_stages", "yield_p", "yield_stage", "weibull_modulus", "b",
+             "fractal_d", "fractal_r2", "fractal_fit_decades", "fractal_d_psd", "evsm_slope",
+             "evsm_r2", "evsm_points", "evz5_slope", "evz5_r2", "evz5_points",
+             "particles_start", "particles_end", "breaks", "d_min_end", "d_max_end",
+             "size_span", "wall_s", "stages", "p_start", "p_end", "e_start", "e_end",
+             "unconverged_stages", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
+
+
+class RunDirError(Exception):
+    """A missing or malformed input file (exit status 2)."""
+
+
+def warn(warnings, text):
+    warnings.append(text)
+    print(f"crushing_validation: warning: {text}", file=sys.stderr)
+
+
+# ---------------------------------------------------------------- inputs
+
+
+def parse_cell(path, line, column, cell, nullable):
+    text = cell.strip()
+    if text == "" and nullable:
+        return math.nan
+    try:
+        value = float(text)
+    except ValueError:
+        raise RunDirError(f"{path}: line {line}, column {column}: '{cell}' is not a number")
+    if not nullable and not math.isfinite(value):
+        raise RunDirError(f"{path}: line {line}, column {column}: '{cell}' must be finite")
+    return value
+
+
+def read_table(path, required, optional=(), nullable=(), what=""):
+    """A CSV with a header line -> (header, {column: float array}) for the named columns."""
+    if not os.path.isfile(path):
+        raise RunDirError(f"{path}: missing{what}")
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    rows = [r for r in rows if r and any(c.strip() for c in r)]
+    if not rows:
+        raise RunDirError(f"{path}: empty (expected a header row with {','.join(required)})")
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise RunDirError(f"{path}: missing column(s) {', '.join(missing)} "
+                          f"(header is '{','.join(header)}')")
+    if len(rows) < 2:
+        raise RunDirError(f"{path}: no data rows")
+    table = {}
+    for c in list(required) + [c for c in optional if c in header]:
+        k = header.index(c)
+        values = []
+        for line, r in enumerate(rows[1:], start=2):
+            if k >= len(r):
+                raise RunDirError(f"{path}: line {line}, column {c}: missing (the row has "
+                                  f"{len(r)} fields, the header {len(header)})")
+            values.append(parse_cell(path, line, c, r[k], c in nullable))
+        table[c] = np.array(values, dtype=float)
+    return header, table
+
+
+def read_states(path):
+    _, states = read_table(path, REQUIRED_COLUMNS, OPTIONAL_COLUMNS, NULLABLE_COLUMNS,
+                           " (a crushing validation needs states.csv, one row per stress stage)")
+    stage = states["stage"]
+    if np.any(stage != np.round(stage)) or np.any(stage < 0):
+        bad = stage[(stage != np.round(stage)) | (stage < 0)][0]
+        raise RunDirError(f"{path}: column stage: {bad:g} is not a non-negative integer")
+    if np.unique(stage).size != stage.size:
+        raise RunDirError(f"{path}: column stage: a stage appears twice")
+    for c in ("particles", "breaks", "wall_s", "d_min"):
+        if np.any(states[c] < 0):
+            raise RunDirError(f"{path}: column {c}: negative value {states[c].min():g}")
+    order = np.argsort(stage, kind="stable")
+    return {c: v[order] for c, v in states.items()}
+
+
+def psd_path(run_dir, stage):
+    return os.path.join(run_dir, "psd", f"stage-{int(stage):03d}.csv")
+
+
+def read_psd(path):
+    _, psd = read_table(path, PSD_COLUMNS, what=" (the size distribution of a stage)")
+    if np.any(psd["diameter"] <= 0):
+        raise RunDirError(f"{path}: column diameter: must be > 0")
+    if np.any(psd["count"] < 0):
+        raise RunDirError(f"{path}: column count: must be >= 0")
+    if np.any(np.diff(psd["diameter"]) <= 0):
+        raise RunDirError(f"{path}: column diameter: not strictly ascending")
+    return psd
+
+
+def minimal_toml_value(text, table, key):
+    """The number `key = value` in [table] of a TOML text (fallback without tomllib)."""
+    section = None
+    for raw in text.splitlines():
+        line = raw.split("#", 1)[0].strip()
+        m = re.fullmatch(r"\[\s*([^\]]+?)\s*\]", line)
+        if m:
+            section = m.group(1)
+            continue
+        m = re.fullmatch(r"([A-Za-z0-9_\-]+)\s*=\s*(.+)", line)
+        if m and section == table and m.group(1) == key:
+            try:
+                return float(m.group(2).replace("_", ""))
+            except ValueError:
+                return m.group(2)
+    return None
+
+
+def read_weibull_modulus(path, warnings):
+    if not os.path.isfile(path):
+        warn(warnings, f"{path}: missing; weibull_modulus = {DEFAULT_WEIBULL_MODULUS} assumed")
+        return DEFAULT_WEIBULL_MODULUS
+    with open(path, "rb") as f:
+        data = f.read()
+    if tomllib is not None:
+        try:
+            config = tomllib.loads(data.decode("utf-8"))
+        except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+            raise RunDirError(f"{path}: not valid TOML ({exc})")
+        breakage = config.get("breakage", {})
+        if not isinstance(breakage, dict):
+            raise RunDirError(f"{path}: breakage is not a table")
+        m = breakage.get("weibull_modulus")
+    else:
+        m = minimal_toml_value(data.decode("utf-8", "replace"), "breakage", "weibull_modulus")
+    if m is None:
+        return DEFAULT_WEIBULL_MODULUS
+    if isinstance(m, bool) or not isinstance(m, (int, float)) or not math.isfinite(m) or m <= 0:
+        raise RunDirError(f"{path}: breakage.weibull_modulus = {m!r} is not allowed "
+                          f"(allowed: a finite number > 0)")
+    return float(m)
+
+
+def read_summary_wall(path):
+    """summary.json's wall_s, or None when the file or the key is absent."""
+    if not os.path.isfile(path):
+        return None
+    try:
+        with open(path) as f:
+            summary = json.load(f)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise RunDirError(f"{path}: not valid JSON ({exc})")
+    wall = summary.get("wall_s") if isinstance(summary, dict) else None
+    if isinstance(wall, bool) or not isinstance(wall, (int, float)) or not math.isfinite(wall):
+        return None
+    return float(wall)
+
+
+# ---------------------------------------------------------------- fits
+
+
+def line_fit(x, y):
+    """Least squares y = a + s x: (s, a, R^2), or None for fewer than 2 distinct x."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.size < 2 or np.ptp(x) == 0:
+        return None
+    xm, ym = x.mean(), y.mean()
+    slope = float(((x - xm) * (y - ym)).sum() / ((x - xm) ** 2).sum())
+    intercept = float(ym - slope * xm)
+    ss_res = float(((y - intercept - slope * x) ** 2).sum())
+    ss_tot = float(((y - ym) ** 2).sum())
+    r2 = 1 - ss_res / ss_tot if ss_tot > 0 else math.nan
+    return slope, intercept, r2
+
+
+def through_origin_fit(x, y):
+    """Least squares y = c x: (c, R^2) with SS_tot about the mean of y, or None."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    sxx = float((x * x).sum())
+    if x.size < 1 or sxx == 0:
+        return None
+    c = float((x * y).sum() / sxx)
+    ss_res = float(((y - c * x) ** 2).sum())
+    ss_tot = float(((y - y.mean()) ** 2).sum())
+    return c, (1 - ss_res / ss_tot if ss_tot > 0 else math.nan)
+
+
+def fractal_range(psd, decades):
+    """The last stage's fit range [d_lo, d_hi] as Fig. 6 draws it, or None."""
+    d, n = psd["diameter"], psd["number_larger"]
+    coarse = np.nonzero(n >= FRACTAL_COARSE_COUNT)[0]
+    if coarse.size == 0 or not math.isfinite(decades) or decades <= 0:
+        return None
+    d_hi = float(d[coarse[-1]])
+    return d_hi * 10.0 ** -decades, d_hi
+
+
+def points_in(psd, d_range):
+    d, n = psd["diameter"], psd["number_larger"]
+    lo, hi = d_range
+    keep = (n > 0) & (d >= lo * (1 - 1e-9)) & (d <= hi * (1 + 1e-9))
+    return np.log10(d[keep]), np.log10(n[keep])
+
+
+# ---------------------------------------------------------------- analysis
+
+
+def finite(x):
+    return x is not None and isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def analyse(run_dir):
+    """-> (result dict for the JSON, context for the figures)."""
+    warnings = []
+    states_path = os.path.join(run_dir, "states.csv")
+    states = read_states(states_path)
+    m = read_weibull_modulus(os.path.join(run_dir, "config.toml"), warnings)
+    stage, p, e, breaks = states["stage"], states["p"], states["e"], states["breaks"]
+    last = len(stage) - 1
+    last_psd_path = psd_path(run_dir, stage[last])
+    last_psd = read_psd(last_psd_path)
+    r = {"weibull_modulus": m, "b": 3 / m, "compression_law_slope": -1 / (2 * (3 / m))}
+
+    # Yield and the NCL.
+    n0 = states["particles"][0]
+    yielded = np.nonzero(breaks > YIELD_BREAK_FRACTION * n0)[0]
+    r.update(yield_p=math.nan, yield_stage=None, ncl_slope=math.nan, ncl_r2=math.nan,
+             ncl_points=0, ncl_p_min=math.nan, ncl_p_max=math.nan, ncl_stages=[])
+    ncl = np.zeros(len(stage), bool)
+    if yielded.size == 0:
+        warn(warnings, f"{states_path}: no stage has breaks > {YIELD_BREAK_FRACTION:.0%} of the "
+                       f"initial {int(n0)} particles: no yield, no NCL")
+    else:
+        k = int(yielded[0])
+        r["yield_p"], r["yield_stage"] = float(p[k]), int(stage[k])
+        ncl = (np.arange(len(stage)) >= k) & (p >= NCL_START_FACTOR * p[k]) & (p > 0) & (e > 0)
+        r["ncl_points"] = int(ncl.sum())
+        r["ncl_stages"] = [int(s) for s in stage[ncl]]
+        fit = line_fit(np.log10(p[ncl]), np.log10(e[ncl])) if ncl.sum() >= MIN_FIT_POINTS else None
+        if fit is None:
+            warn(warnings, f"{int(ncl.sum())} stage(s) with p >= {NCL_START_FACTOR:g} x yield_p "
+                           f"= {NCL_START_FACTOR * p[k]:.4g} Pa (need {MIN_FIT_POINTS}): no NCL "
+                           f"slope")
+            ncl[:] = False
+        else:
+            r["ncl_slope"], _, r["ncl_r2"] = fit
+            r["ncl_p_min"], r["ncl_p_max"] = float(p[ncl].min()), float(p[ncl].max())
+
+    # Fractal dimension (the library's, last stage) and its check on the PSD.
+    r["fractal_d"] = float(states["fractal_d"][last])
+    r["fractal_r2"] = float(states["fractal_r2"][last])
+    r["fractal_fit_decades"] = float(states["fractal_decades"][last])
+    r["fractal_d_psd"] = math.nan
+    d_range = fractal_range(last_psd, r["fractal_fit_decades"])
+    if d_range is not None:
+        x, y = points_in(last_psd, d_range)
+        fit = line_fit(x, y) if x.size >= MIN_FIT_POINTS else None
+        if fit is not None:
+            r["fractal_d_psd"] = -fit[0]
+            if finite(r["fractal_d"]) and abs(r["fractal_d_psd"] - r["fractal_d"]) > 0.05:
+                warn(warnings, f"{last_psd_path}: D over the range drawn in Fig. 6 is "
+                               f"{r['fractal_d_psd']:.4f}, states.csv's fractal_d "
+                               f"{r['fractal_d']:.4f} (the library fitted another range)")
+    if not finite(r["fractal_d"]):
+        warn(warnings, f"{states_path}: fractal_d of the last stage is NaN")
+
+    # e against V_sm* and against the Z <= 5 fraction, after breakage starts.
+    broken = breaks > 0
+    fits = {}
+    for key, column, name in (("evsm", "v_sm_star", "V_sm*"), ("evz5", "v_z5_star", "V*(Z<=5)")):
+        x = states[column]
+        use = broken & np.isfinite(x) & np.isfinite(e)
+        fit = through_origin_fit(x[use], e[use]) if use.sum() >= MIN_FIT_POINTS else None
+        r[f"{key}_points"] = int(use.sum())
+        r[f"{key}_slope"], r[f"{key}_r2"] = fit if fit is not None else (math.nan, math.nan)
+        if fit is None:
+            warn(warnings, f"{int(use.sum())} stage(s) after breakage with a finite {column} "
+                           f"(need {MIN_FIT_POINTS}): no fit of e against {name}")
+        fits[key] = use
+
+    # The run.
+    r["particles_start"] = int(n0)
+    r["particles_end"] = int(states["particles"][last])
+    r["breaks"] = int(breaks[last])
+    r["d_min_end"] = float(states["d_min"][last])
+    r["d_max_end"] = float(last_psd["diameter"].max())
+    r["size_span"] = r["d_max_end"] / r["d_min_end"] if r["d_min_end"] > 0 else math.nan
+    wall = read_summary_wall(os.path.join(run_dir, "summary.json"))
+    r["wall_s"] = wall if wall is not None else float(states["wall_s"].sum())
+    r["stages"] = len(stage)
+    r["p_start"], r["p_end"] = float(p[0]), float(p[last])
+    r["e_start"], r["e_end"] = float(e[0]), float(e[last])
+    unconverged = states["converged"] < 0.5 if "converged" in states else np.zeros(len(stage), bool)
+    r["unconverged_stages"] = [int(s) for s in stage[unconverged]]
+    if unconverged.any():
+        warn(warnings, f"{states_path}: stage(s) {', '.join(map(str, r['unconverged_stages']))} "
+                       f"not in equilibrium (converged = 0); they are fitted all the same")
+
+    # Consistency of the last PSD with states.csv.
+    count = float(last_psd["count"].sum())
+    if count != r["particles_end"]:
+        warn(warnings, f"{last_psd_path}: {count:.0f} particles, states.csv's last row "
+                       f"{r['particles_end']}")
+    d_psd_min = float(last_psd["diameter"].min())
+    if abs(d_psd_min - r["d_min_end"]) > 1e-6 * max(d_psd_min, r["d_min_end"]):
+        warn(warnings, f"{last_psd_path}: smallest diameter {d_psd_min:.6g} m, states.csv's "
+                       f"d_min {r['d_min_end']:.6g} m")
+
+    # Checks.
+    cl = r["compression_law_slope"]
+    r["ncl_pass"] = bool(finite(r["ncl_slope"])
+                         and abs(r["ncl_slope"] - cl) <= NCL_TOLERANCE * abs(cl))
+    r["fractal_pass"] = bool(finite(r["fractal_d"]) and finite(r["fractal_fit_decades"])
+                             and abs(r["fractal_d"] - PAPER_D) <= D_TOLERANCE
+                             and r["fractal_fit_decades"] >= D_MIN_DECADES)
+    r["evsm_pass"] = bool(finite(r["evsm_r2"]) and r["evsm_r2"] >= EVSM_MIN_R2)
+    r["warnings"] = warnings
+    context = {"states": states, "ncl": ncl, "fits": fits, "last_psd": last_psd,
+               "d_range": d_range, "unconverged": unconverged}
+    return r, context
+
+
+def json_ready(value):
+    """NaN and inf -> None; numpy scalars -> Python."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def json_line(result):
+    return json.dumps({k: json_ready(result.get(k)) for k in JSON_KEYS}, allow_nan=False)
+
+
+# ---------------------------------------------------------------- output helpers
+
+
+def replace_atomically(path, write):
+    tmp = f"{path}.{os.getpid()}.tmp"
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def write_text(path, text):
+    def write(tmp):
+        with open(tmp, "w") as f:
+            f.write(text)
+    replace_atomically(path, write)
+
+
+def fmt(x, digits=4):
+    """Significant digits, no exponent for ordinary magnitudes; '-' for undefined."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, (int, np.integer)):
+        return f"{x:,}"
+    if x == 0:
+        return "0"
+    if 1e-3 <= abs(x) < 1e6:
+        decimals = max(0, digits - 1 - int(math.floor(math.log10(abs(x)))))
+        return f"{x:.{decimals}f}"
+    return f"{x:.{digits - 1}e}"
+
+
+def minus(x, decimals):
+    """x with a typographic minus sign, for figure text; 'undefined' for NaN."""
+    if not finite(x):
+        return "undefined"
+    return f"{x:.{decimals}f}".replace("-", "\u2212")
+
+
+def table(header, rows, align=None):
+    align = align or "r" * len(header)
+    lines = ["| " + " | ".join(header) + " |",
+             "|" + "".join({"l": ":---|", "c": ":---:|"}.get(a, "---:|") for a in align)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- figures
+
+
+def psd_stages(breaks):
+    """Indices of the stages Fig. 5 draws: the first, the last and up to PSD_INTERMEDIATE of
+    the stages between with breaks > 0, evenly spread by index."""
+    last = len(breaks) - 1
+    broken = [k for k in range(1, last) if breaks[k] > 0]
+    if len(broken) > PSD_INTERMEDIATE:
+        pick = np.linspace(0, len(broken) - 1, PSD_INTERMEDIATE + 2)[1:-1]
+        broken = [broken[int(round(t))] for t in pick]
+    return sorted(set([0] + broken + [last]))
+
+
+def load_psds(run_dir, ctx):
+    """Reads the PSDs of Fig. 5 into ctx["psds"] (before any file is written)."""
+    stage = ctx["states"]["stage"]
+    last = len(stage) - 1
+    ctx["psds"] = {k: ctx["last_psd"] if k == last else read_psd(psd_path(run_dir, stage[k]))
+                   for k in psd_stages(ctx["states"]["breaks"])}
+
+
+def figures(r, ctx, out_dir):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    plt.rcParams.update({"font.size": 10, "axes.grid": True, "grid.alpha": 0.3,
+                         "axes.titlesize": 11, "legend.fontsize": 8.5, "savefig.bbox": "tight"})
+
+    def save(fig, name):
+        replace_atomically(os.path.join(out_dir, name),
+                           lambda tmp: fig.savefig(tmp, format="png", dpi=150))
+        plt.close(fig)
+
+    def log_axis(axis, lo, hi, dense_below=0.7):
+        """Ticks 1-2-5 per decade over wide ranges, every digit below dense_below decades."""
+        span = math.log10(hi / lo) if lo > 0 and hi > lo else 1.0
+        subs = ((1.0,) if span > 4 else (1.0, 2.0, 5.0) if span > dense_below
+                else tuple(range(1, 10)))
+        axis.set_major_locator(LogLocator(subs=subs))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_minor_formatter(NullFormatter())
+
+    states = ctx["states"]
+    stage, p, e, breaks = states["stage"], states["p"], states["e"], states["breaks"]
+    unconverged = ctx["unconverged"]
+    d_unit, d_scale = ("mm", 1e3) if r["d_max_end"] < 0.5 else ("m", 1.0)
+    label_stages = len(stage) <= 20
+
+    # ---- Fig. 4: e against p.
+    ncl = ctx["ncl"]
+    positive = (p > 0) & (e > 0)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    for ax, log_e in zip(axes, (False, True)):
+        pm = p[positive] * 1e-6
+        other = positive & ~ncl
+        ax.plot(p[other] * 1e-6, e[other], "o", mfc="white", mec="C0", ms=6, zorder=3,
+                label="stages (not in the NCL fit)")
+        if ncl.any():
+            ax.plot(p[ncl] * 1e-6, e[ncl], "o", color="C0", ms=6, zorder=3,
+                    label=f"NCL stages (p ≥ {NCL_START_FACTOR:g} p_y), fitted")
+        if unconverged.any():
+            bad = unconverged & positive
+            ax.plot(p[bad] * 1e-6, e[bad], "o", ms=12, mfc="none", mec="C3", mew=1.3, zorder=4,
+                    label="not in equilibrium (converged = 0)")
+        if finite(r["ncl_slope"]):
+            x = np.log10(p[ncl])
+            y = np.log10(e[ncl])
+            xm, ym = x.mean(), y.mean()
+            xs = np.linspace(x.min(), x.max(), 30)
+            ax.plot(10 ** xs * 1e-6, 10 ** (ym + r["ncl_slope"] * (xs - xm)), "-", color="C3",
+                    lw=1.6, zorder=2,
+                    label=f"NCL fit: slope {minus(r['ncl_slope'], 3)} "
+                          f"(R² = {minus(r['ncl_r2'], 4)}, {r['ncl_points']} stages)")
+            cl = r["compression_law_slope"]
+            ax.plot(10 ** xs * 1e-6, 10 ** (ym + cl * (xs - xm)), "--", color="black", lw=1.1,
+                    zorder=2, label=f"compression law: slope −1/(2b) = {minus(cl, 3)} "
+                                    f"(m = {r['weibull_modulus']:g}, b = 3/m = {r['b']:.3f})")
+        if not finite(r["ncl_slope"]):
+            why = (f"fewer than {MIN_FIT_POINTS} stages at p ≥ {NCL_START_FACTOR:g} p_y"
+                   if finite(r["yield_p"]) else
+                   f"no yield: no stage has breaks > {YIELD_BREAK_FRACTION:.0%} of N₀")
+            ax.text(0.02, 0.03, f"no NCL fit ({why})", transform=ax.transAxes, ha="left",
+                    va="bottom", fontsize=8.5, color="C3")
+        if finite(r["yield_p"]):
+            ax.axvline(r["yield_p"] * 1e-6, color="C2", ls=":", lw=1.5,
+                       label=f"yield p_y = {r['yield_p'] * 1e-6:.4g} MPa (breaks > "
+                             f"{YIELD_BREAK_FRACTION:.0%} of N₀)")
+            ax.axvline(NCL_START_FACTOR * r["yield_p"] * 1e-6, color="C2", ls="-.", lw=0.9,
+                       alpha=0.7, label=f"{NCL_START_FACTOR:g} p_y: start of the NCL fit")
+        if label_stages:
+            for s, pp, ee in zip(stage[positive], pm, e[positive]):
+                ax.annotate(f"{int(s)}", (pp, ee), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7, color="C0")
+        ax.set_xscale("log")
+        if pm.size:
+            ax.set_xlim(pm.min() / 1.5, pm.max() * 1.5)
+            log_axis(ax.xaxis, pm.min(), pm.max())
+        ax.set_xlabel("mean stress p [MPa] (log scale)")
+        if log_e:
+            ax.set_yscale("log")
+            if positive.any():
+                lo, hi = e[positive].min(), e[positive].max()
+                ax.set_ylim(lo / 1.6, hi * 1.12)
+                log_axis(ax.yaxis, lo / 1.6, hi * 1.12, dense_below=1.2)
+            ax.set_ylabel("voids ratio e (log scale)")
+            ax.set_title("(b) log e against log p: the NCL is a straight line")
+        else:
+            if e.size:
+                span = max(np.ptp(e), 0.01)
+                ax.set_ylim(max(e.min() - 0.9 * span, 0), e.max() + 0.1 * span)
+            ax.set_ylabel("voids ratio e = V_V / V_S")
+            ax.set_title("(a) e against log p (paper Fig. 4)")
+        ax.grid(True, which="both", alpha=0.25)
+    fig.suptitle("Isotropic compression with crushing: the normal compression line "
+                 "(labels: stage)", y=1.0)
+    fig.tight_layout()
+    # One legend for both panels, below them, where it hides no point.
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=2,
+               frameon=False)
+    save(fig, "fig4_e_log_p.png")
+
+    # ---- Fig. 5: the PSDs.
+    psds = ctx["psds"]
+    shown = sorted(psds)
+    fig, ax = plt.subplots(figsize=(8, 5.2))
+    cmap = plt.get_cmap("plasma")
+    d_all = np.concatenate([psds[k]["diameter"] for k in shown]) * d_scale
+    for j, k in enumerate(shown):
+        d = psds[k]["diameter"] * d_scale
+        pf = psds[k]["percent_finer"]
+        xs = np.concatenate([[d[0]], d, [d[-1] * 1.15]])
+        ys = np.concatenate([[0.0], pf, [pf[-1]]])
+        colour = cmap(0.82 * j / max(len(shown) - 1, 1))
+        # Earlier stages on top: their steps at the coarse end would hide under later ones.
+        ax.step(xs, ys, where="post", color=colour, lw=2.2 if j == 0 else 1.6,
+                zorder=3 + len(shown) - j,
+                label=f"stage {int(stage[k])}: p = {p[k] * 1e-6:.3g} MPa, "
+                      f"{int(states['particles'][k]):,} particles")
+    ax.set_xscale("log")
+    ax.set_xlim(d_all.min() / 1.3, d_all.max() * 1.3)
+    log_axis(ax.xaxis, d_all.min(), d_all.max())
+    ax.grid(True, which="both", alpha=0.25)
+    ax.set_ylim(0, 102)
+    ax.set_xlabel(f"particle size d (equivalent diameter) [{d_unit}] (log scale)")
+    ax.set_ylabel("percent finer by mass [%]")
+    ax.set_title("Particle size distributions (paper Fig. 5)")
+    ax.legend(loc="upper left", framealpha=0.9)
+    fig.tight_layout()
+    save(fig, "fig5_psd.png")
+
+    # ---- Fig. 6: the fractal PSD of the last stage.
+    psd = ctx["last_psd"]
+    d, n = psd["diameter"] * d_scale, psd["number_larger"]
+    keep = n > 0
+    fig, ax = plt.subplots(figsize=(8, 5.6))
+    ax.plot(d[keep], n[keep], "o", color="C0", ms=4, zorder=3,
+            label=f"stage {int(stage[-1])}: N(L > d), one point per distinct size")
+    d_range = ctx["d_range"]
+    if d_range is not None and finite(r["fractal_d"]):
+        lo, hi = d_range[0] * d_scale, d_range[1] * d_scale
+        ax.axvspan(lo, hi, color="C1", alpha=0.1, lw=0,
+                   label=f"fit range: {r['fractal_fit_decades']:.2f} decades below the largest "
+                         f"size with N ≥ {FRACTAL_COARSE_COUNT}")
+        x, y = points_in(psd, d_range)
+        if x.size:
+            xm, ym = x.mean() + math.log10(d_scale), y.mean()
+            xs = np.linspace(math.log10(lo), math.log10(hi), 20)
+            ax.plot(10 ** xs, 10 ** (ym - r["fractal_d"] * (xs - xm)), "-", color="C3", lw=1.6,
+                    zorder=2, label=f"slope −D, D = {r['fractal_d']:.3f} (R² = "
+                                    f"{fmt(r['fractal_r2'])}; library fit)")
+            ax.plot(10 ** xs, 10 ** (ym + 0.5 - PAPER_D * (xs - xm)), "--", color="0.3",
+                    lw=1.2, zorder=2,
+                    label=f"slope −{PAPER_D} (paper's D), half a decade higher for clarity")
+    else:
+        ax.text(0.98, 0.97, "no fractal fit at the last stage (fractal_d or fractal_decades "
+                            "undefined, or no size with N(L > d) ≥ 10)",
+                transform=ax.transAxes, ha="right", va="top", fontsize=8, color="C3")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    shown_d = d[keep] if keep.any() else d
+    ax.set_xlim(shown_d.min() / 1.4, shown_d.max() * 1.4)
+    log_axis(ax.xaxis, shown_d.min(), shown_d.max())
+    if keep.any():
+        ax.set_ylim(n[keep].min() / 3, n[keep].max() * 6)
+    else:  # a single size: N(L > d) = 0 everywhere, nothing to draw on log axes
+        ax.set_ylim(0.5, 20)
+        ax.text(0.5, 0.5, "one particle size only: N(L > d) = 0", transform=ax.transAxes,
+                ha="center", va="center", color="C3")
+    ax.grid(True, which="both", alpha=0.25)
+    ax.set_xlabel(f"particle size d [{d_unit}] (log scale)")
+    ax.set_ylabel("number of particles larger than d, N(L > d)")
+    ax.set_title(f"Fractal size distribution at the last stage (paper Fig. 6): "
+                 f"p = {p[-1] * 1e-6:.3g} MPa, {int(states['particles'][-1]):,} particles",
+                 fontsize=10)
+    ax.legend(loc="lower left", framealpha=0.9)
+    fig.tight_layout()
+    save(fig, "fig6_fractal.png")
+
+    # ---- Fig. 7: e against V_sm* and against the Z <= 5 fraction.
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    panels = ((axes[0], "evsm", "v_sm_star", "V_sm* = V_sm / V_S  (Z_sm ≤ Z_bg)",
+               "(a) smallest particles Z_sm ≤ Z_bg (paper Fig. 7)", "V_sm*"),
+              (axes[1], "evz5", "v_z5_star", "V*(Z ≤ 5) = V(Z ≤ 5) / V_S",
+               "(b) particles with Z ≤ 5 contacts (the earlier criterion)", "V*(Z≤5)"))
+    for ax, key, column, xlabel, title, symbol in panels:
+        x = states[column]
+        used = ctx["fits"][key]
+        before = np.isfinite(x) & np.isfinite(e) & ~(breaks > 0)
+        ax.plot(x[before], e[before], "o", mfc="white", mec="0.5", ms=6, zorder=3,
+                label="before breakage (uniform sample; not fitted)")
+        if used.any():
+            ax.plot(x[used], e[used], "o", color="C0", ms=6, zorder=3,
+                    label="after breakage starts (fitted)")
+        shown_x = x[np.isfinite(x)]
+        xmax = shown_x.max() * 1.08 if shown_x.size and shown_x.max() > 0 else 1.0
+        c, r2 = r[f"{key}_slope"], r[f"{key}_r2"]
+        if finite(c):
+            ax.plot([0, xmax], [0, c * xmax], "-", color="C3", lw=1.5, zorder=2,
+                    label=f"through the origin: e = {c:.3f} {symbol}, R² = {minus(r2, 4)} "
+                          f"({r[f'{key}_points']} stages)")
+        else:
+            ax.text(0.03, 0.97, f"no fit: {r[f'{key}_points']} stage(s) after breakage with a "
+                                f"finite {column} (need {MIN_FIT_POINTS})",
+                    transform=ax.transAxes, ha="left", va="top", fontsize=8.5, color="C3")
+        if label_stages:
+            for s, xx, ee in zip(stage[used], x[used], e[used]):
+                ax.annotate(f"{int(s)}", (xx, ee), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7, color="C0")
+        if before.any():  # one label for them: they sit on top of one another
+            top = np.nonzero(before)[0][np.argmax(e[before])]
+            names = stage[before].astype(int)
+            text = (f"stage {names[0]}" if names.size == 1 else
+                    f"stages {names[0]}–{names[-1]}" if np.all(np.diff(names) == 1) else
+                    f"{names.size} stages")
+            ax.annotate(text, (x[top], e[top]), textcoords="offset points", xytext=(0, 7),
+                        ha="center", fontsize=7, color="0.4")
+        ax.set_xlim(0, xmax)
+        ax.set_ylim(0, e.max() * 1.12 if e.size and e.max() > 0 else 1.0)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("voids ratio e")
+        ax.set_title(title)
+        ax.legend(loc="lower right", framealpha=0.9)
+    fig.suptitle("Voids ratio against the volume of the smallest particles (labels: stage)",
+                 y=1.0)
+    fig.tight_layout()
+    save(fig, "fig7_e_vsm.png")
+
+
+# ---------------------------------------------------------------- validation.md
+
+
+def verdict(ok, defined):
+    if not defined:
+        return "**FAIL** (undefined)"
+    return "**PASS**" if ok else "**FAIL**"
+
+
+def validation_text(run_dir, r):
+    cl = r["compression_law_slope"]
+    ncl_dev = (abs(r["ncl_slope"] - cl) / abs(cl)) if finite(r["ncl_slope"]) else math.nan
+    checks = [
+        ("NCL slope (log e against log p)",
+         f"−1/(2b) = {cl:.3f} (m = {r['weibull_modulus']:g}); within {NCL_TOLERANCE:.0%}",
+         (f"{r['ncl_slope']:.3f} ({r['ncl_points']} stages, {fmt(r['ncl_p_min'] * 1e-6)}–"
+          f"{fmt(r['ncl_p_max'] * 1e-6)} MPa, R² = {fmt(r['ncl_r2'])}; off by {ncl_dev:.1%})")
+         if finite(r["ncl_slope"]) else f"undefined ({r['ncl_points']} stages past 2 p_y)",
+         verdict(r["ncl_pass"], finite(r["ncl_slope"]))),
+        ("fractal dimension D (last stage)",
+         f"{PAPER_D} within {D_TOLERANCE} over ≥ {D_MIN_DECADES:g} decade",
+         (f"{r['fractal_d']:.3f} over {fmt(r['fractal_fit_decades'], 3)} decades "
+          f"(R² = {fmt(r['fractal_r2'])})") if finite(r["fractal_d"]) else "undefined",
+         verdict(r["fractal_pass"], finite(r["fractal_d"]))),
+        ("e against V_sm*",
+         f"linear through the origin, R² ≥ {EVSM_MIN_R2}",
+         (f"e = {r['evsm_slope']:.3f} V_sm*, R² = {fmt(r['evsm_r2'])} ({r['evsm_points']} stages)")
+         if finite(r["evsm_slope"]) else "undefined",
+         verdict(r["evsm_pass"], finite(r["evsm_r2"]))),
+        ("e against V*(Z ≤ 5) (for comparison)",
+         "the earlier criterion; V_sm* should fit better",
+         (f"e = {r['evz5_slope']:.3f} V*(Z≤5), R² = {fmt(r['evz5_r2'])}")
+         if finite(r["evz5_slope"]) else "undefined", "-"),
+    ]
+    lines = ["# Crushing validation", "",
+             f"Run directory: `{os.path.basename(os.path.abspath(run_dir))}`; {r['stages']} "
+             f"stages, p = {fmt(r['p_start'] * 1e-6)}–{fmt(r['p_end'] * 1e-6)} MPa, "
+             f"{r['particles_start']:,} → {r['particles_end']:,} particles after "
+             f"{r['breaks']:,} breaks; sizes span a factor {fmt(r['size_span'])} at the end; "
+             f"wall time {fmt(r['wall_s'])} s.", "",
+             "How each number is made: docs/validation.md, \"How the figures are made\".", "",
+             "## Checks against the paper", "",
+             table(["quantity", "paper", "this run", "check"], checks, align="lllc"), ""]
+    if r["warnings"]:
+        lines += ["Warnings:", ""] + [f"- {w}" for w in r["warnings"]] + [""]
+    lines += ["## Normal compression line (Fig. 4)", "", "![e against p](fig4_e_log_p.png)", "",
+              "## Particle size distributions (Fig. 5)", "", "![PSDs](fig5_psd.png)", "",
+              "## Fractal dimension (Fig. 6)", "", "![N(L > d) against d](fig6_fractal.png)", "",
+              "## Voids ratio against the smallest particles (Fig. 7)", "",
+              "![e against V_sm*](fig7_e_vsm.png)", "",
+              "## All values (validation.json)", ""]
+    rows = []
+    for k in JSON_KEYS:
+        if k == "warnings":
+            continue
+        v = r.get(k)
+        if isinstance(v, list):
+            text = ", ".join(str(x) for x in v) if v else "none"
+        elif v is None:
+            text = "-"
+        else:
+            text = fmt(v, 5)
+        rows.append((f"`{k}`", text))
+    lines += [table(["key", "value"], rows, align="lr"), ""]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- main
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("run_dir", metavar="RUN_DIR", help="the crushing run directory")
+    parser.add_argument("--out", metavar="DIR", help="where to write the figures and "
+                                                     "validation.md (default RUN_DIR)")
+    parser.add_argument("--json-only", action="store_true",
+                        help="print the JSON line only; write no files")
+    args = parser.parse_args(argv)
+    if not os.path.isdir(args.run_dir):
+        print(f"crushing_validation: {args.run_dir}: not a directory", file=sys.stderr)
+        return 2
+    out_dir = args.out or args.run_dir
+    try:
+        result, context = analyse(args.run_dir)
+        line = json_line(result)
+        if not args.json_only:
+            load_psds(args.run_dir, context)
+            os.makedirs(out_dir, exist_ok=True)
+            figures(result, context, out_dir)
+            write_text(os.path.join(out_dir, "validation.json"), line + "\n")
+            write_text(os.path.join(out_dir, "validation.md"),
+                       validation_text(args.run_dir, result))
+            print(f"wrote {os.path.join(out_dir, 'validation.md')}")
+    except RunDirError as exc:
+        print(f"crushing_validation: {exc}", file=sys.stderr)
+        return 2
+    print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

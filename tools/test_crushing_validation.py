@@ -1,0 +1,313 @@
+#!/usr/bin/python3
+"""Self-test of tools/crushing_validation.py on synthetic run directories.
+
+Usage:  /usr/bin/python3 tools/test_crushing_validation.py [-v] [--keep DIR]
+
+Each test writes a fake crushing run (states.csv, psd/stage-NNN.csv, config.toml,
+summary.json) into a temporary directory and checks that the fits recover the slopes the data
+were made with:
+
+  - p = 0.1 MPa x 10^(k/4), k = 0..12; 800 particles; breaks exceed 1 % (8) first at
+    k = 6 (3.16 MPa), the yield stage; e on the NCL e = 0.55 (p / 10 MPa)^-0.55 exactly for
+    p >= 2 p_y (k >= 8) and off it at the yield stage and the one after (the bend), so
+    ncl_slope = -0.55 only if the bend is left out;
+  - e = 1.7 V_sm* exactly after breakage starts (breaks > 0): evsm_slope 1.7, evsm_r2 1;
+    e = 2.3 V*(Z<=5) with a known perturbation: evz5_slope and evz5_r2 as computed here;
+  - the last PSD a hierarchy d_j = 2 mm x 2^(-j/2.5) with N(L > d_j) = 200 x 2^(j-1), an exact
+    power law of dimension 2.5: fractal_d_psd = 2.5.
+
+--keep DIR also writes the full synthetic run and its figures into DIR, to look at them.
+Exit status 0 when every test passes.
+"""
+import contextlib
+import io
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import crushing_validation as cv  # noqa: E402
+
+SCRIPT = os.path.join(HERE, "crushing_validation.py")
+N0 = 200  # remnant coarse particles of the hierarchical PSDs
+D0 = 2e-3
+RATIO = 2 ** (-1 / 2.5)
+STAGES = 13
+P = [1e5 * 10 ** (k / 4) for k in range(STAGES)]
+YIELD_STAGE = 6
+NCL_STAGES = list(range(8, STAGES))
+E_PRE = [0.75, 0.745, 0.74, 0.735, 0.73, 0.72, 0.70, 0.665]  # k = 0..7, then the NCL
+EVSM = 1.7
+EVZ5 = 2.3
+Z5_NOISE = [0.0, 0.03, -0.02, 0.04, -0.05, 0.01, -0.03, 0.02, 0.0, -0.01, 0.05, -0.04, 0.02]
+
+
+def e_of(k):
+    return E_PRE[k] if k < len(E_PRE) else 0.55 * (P[k] / 1e7) ** -0.55
+
+
+def psd_rows(k):
+    """(diameter, count) ascending of stage k."""
+    if k <= 4:
+        sizes = [(D0, 800)]
+    elif k == 5:
+        sizes = [(D0, 795), (D0 * 2 ** (-1 / 3), 10)]
+    elif k == 6:
+        sizes = [(D0, 760), (D0 * 2 ** (-1 / 3), 80)]
+    else:
+        generations = k - 2 if k < 12 else 10  # 5..9, then 10 at the last stage
+        sizes = [(D0, N0)] + [(D0 * RATIO ** j, N0 * 2 ** (j - 1))
+                              for j in range(1, generations + 1)]
+    return sorted(sizes)
+
+
+def write_psd(path, sizes):
+    total_mass = sum(c * d ** 3 for d, c in sizes)
+    lines = ["diameter,count,percent_finer,number_larger"]
+    finer = 0.0
+    total = sum(c for _, c in sizes)
+    below = 0
+    for d, c in sizes:
+        finer += c * d ** 3
+        below += c
+        lines.append(f"{d!r},{c},{100 * finer / total_mass!r},{total - below}")
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+
+
+def make_run(folder, breaks=None, config="[breakage]\nweibull_modulus = 3.3\nq0 = 37.5e6\n",
+             summary_wall=1234.5, drop_column=None, bad_cell=None, stages=STAGES,
+             skip_psd=None):
+    """A synthetic run directory; returns the expected V*(Z<=5) column."""
+    os.makedirs(os.path.join(folder, "psd"), exist_ok=True)
+    # Columns in a scrambled order with an extra one, as the C++ may write them.
+    header = ["stage", "target_stress", "p", "q", "e", "v_solid", "particles", "breaks",
+              "d_min", "v_sm_star", "v_z5_star", "fractal_r2", "fractal_d", "fractal_decades",
+              "wall_s", "converged"]
+    if drop_column:
+        header.remove(drop_column)
+    fractal = {7: (2.1, 0.97, 0.3), 8: (2.3, 0.98, 0.5), 9: (2.42, 0.99, 0.7),
+               10: (2.48, 0.995, 0.85), 11: (2.5, 0.999, 1.0),
+               12: (2.5, 1.0, 9 * math.log10(2) / 2.5)}
+    lines = [",".join(header)]
+    vz5 = []
+    for k in range(stages):
+        sizes = psd_rows(k)
+        particles = sum(c for _, c in sizes)
+        b = (breaks[k] if breaks is not None else
+             0 if k <= 4 else 5 if k == 5 else 40 if k == 6 else particles - 800)
+        e = e_of(k)
+        vsm = e / EVSM if b > 0 else 1.0
+        z5 = e / EVZ5 * (1 + Z5_NOISE[k]) if b > 0 else 0.25
+        vz5.append(z5)
+        fd, fr2, fdec = fractal.get(k, ("nan", "", "nan"))
+        row = {"stage": k, "target_stress": P[k], "p": P[k] * (1 + 1e-4), "q": 10.0, "e": e,
+               "v_solid": 1.2e-5, "particles": particles, "breaks": b, "d_min": sizes[0][0],
+               "v_sm_star": vsm, "v_z5_star": z5, "fractal_r2": fr2, "fractal_d": fd,
+               "fractal_decades": fdec, "wall_s": 10.0 * (k + 1), "converged": 1}
+        if bad_cell and bad_cell[0] == k:
+            row[bad_cell[1]] = bad_cell[2]
+        lines.append(",".join(str(row[c]) if isinstance(row[c], str) else repr(row[c])
+                              for c in header))
+        if skip_psd != k:
+            write_psd(os.path.join(folder, "psd", f"stage-{k:03d}.csv"), sizes)
+    with open(os.path.join(folder, "states.csv"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    if config is not None:
+        with open(os.path.join(folder, "config.toml"), "w") as f:
+            f.write(config)
+    if summary_wall is not None:
+        with open(os.path.join(folder, "summary.json"), "w") as f:
+            json.dump({"status": "completed", "wall_s": summary_wall}, f)
+    return vz5
+
+
+def run_main(args):
+    """(exit status, stdout, stderr) of crushing_validation.main in this process."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cv.main(args)
+    return code, out.getvalue(), err.getvalue()
+
+
+def last_json(stdout):
+    def no_constants(name):
+        raise AssertionError(f"JSON holds {name}")
+    return json.loads(stdout.strip().splitlines()[-1], parse_constant=no_constants)
+
+
+class CrushingValidationTest(unittest.TestCase):
+    def setUp(self):
+        self.dir = tempfile.mkdtemp(prefix="crushing-validation-test-")
+
+    def tearDown(self):
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    def test_full_run_with_figures(self):
+        """Through the executable as a user runs it: slopes, keys, files."""
+        run = os.path.join(self.dir, "run")
+        out = os.path.join(self.dir, "out")
+        vz5 = make_run(run)
+        proc = subprocess.run([SCRIPT, run, "--out", out], capture_output=True, text=True,
+                              timeout=60)
+        self.assertEqual(proc.returncode, 0, proc.stderr)
+        r = last_json(proc.stdout)
+        for key in ("ncl_slope", "compression_law_slope", "ncl_points", "ncl_r2", "yield_p",
+                    "fractal_d", "fractal_fit_decades", "evsm_slope", "evsm_r2", "evz5_slope",
+                    "evz5_r2", "particles_start", "particles_end", "breaks", "d_min_end",
+                    "size_span", "wall_s"):
+            self.assertIn(key, r)
+        self.assertAlmostEqual(r["ncl_slope"], -0.55, delta=1e-6)
+        self.assertAlmostEqual(r["ncl_r2"], 1.0, delta=1e-9)
+        self.assertEqual(r["ncl_points"], len(NCL_STAGES))
+        self.assertEqual(r["ncl_stages"], NCL_STAGES)
+        self.assertAlmostEqual(r["compression_law_slope"], -0.55, delta=1e-12)
+        self.assertAlmostEqual(r["yield_p"], P[YIELD_STAGE] * (1 + 1e-4), delta=1e-6)
+        self.assertEqual(r["yield_stage"], YIELD_STAGE)
+        self.assertAlmostEqual(r["evsm_slope"], EVSM, delta=1e-9)
+        self.assertAlmostEqual(r["evsm_r2"], 1.0, delta=1e-12)
+        # V*(Z<=5): the through-origin fit computed independently here.
+        broken = list(range(5, STAGES))
+        x = [vz5[k] for k in broken]
+        y = [e_of(k) for k in broken]
+        c = sum(a * b for a, b in zip(x, y)) / sum(a * a for a in x)
+        mean = sum(y) / len(y)
+        r2 = 1 - (sum((b - c * a) ** 2 for a, b in zip(x, y))
+                  / sum((b - mean) ** 2 for b in y))
+        self.assertAlmostEqual(r["evz5_slope"], c, delta=1e-9)
+        self.assertAlmostEqual(r["evz5_r2"], r2, delta=1e-9)
+        self.assertLess(r["evz5_r2"], 1.0)
+        self.assertEqual(r["evsm_points"], len(broken))
+        self.assertAlmostEqual(r["fractal_d"], 2.5)
+        self.assertAlmostEqual(r["fractal_d_psd"], 2.5, delta=1e-9)
+        self.assertAlmostEqual(r["fractal_fit_decades"], 9 * math.log10(2) / 2.5, delta=1e-12)
+        self.assertEqual(r["particles_start"], 800)
+        self.assertEqual(r["particles_end"], N0 * 2 ** 10)
+        self.assertEqual(r["breaks"], N0 * 2 ** 10 - 800)
+        self.assertAlmostEqual(r["d_min_end"], D0 * RATIO ** 10, delta=1e-15)
+        self.assertAlmostEqual(r["size_span"], 2 ** 4, delta=1e-9)
+        self.assertEqual(r["wall_s"], 1234.5)
+        self.assertTrue(r["ncl_pass"] and r["fractal_pass"] and r["evsm_pass"])
+        self.assertEqual(r["warnings"], [])
+        for name in ("fig4_e_log_p.png", "fig5_psd.png", "fig6_fractal.png", "fig7_e_vsm.png",
+                     "validation.md", "validation.json"):
+            path = os.path.join(out, name)
+            self.assertTrue(os.path.isfile(path) and os.path.getsize(path) > 0, name)
+        self.assertEqual([f for f in os.listdir(out) if f.endswith(".tmp")], [])
+        self.assertEqual(sorted(os.listdir(run)), ["config.toml", "psd", "states.csv",
+                                                   "summary.json"])
+        with open(os.path.join(out, "validation.md")) as f:
+            md = f.read()
+        self.assertEqual(md.count("**PASS**"), 3, md)
+        self.assertNotIn("FAIL", md)
+        with open(os.path.join(out, "validation.json")) as f:
+            self.assertEqual(json.loads(f.read()), r)
+
+    def test_json_only_writes_nothing(self):
+        make_run(self.dir)
+        before = sorted(os.listdir(self.dir))
+        code, out, _ = run_main([self.dir, "--json-only"])
+        self.assertEqual(code, 0)
+        self.assertEqual(len(out.strip().splitlines()), 1)
+        self.assertAlmostEqual(last_json(out)["ncl_slope"], -0.55, delta=1e-6)
+        self.assertEqual(sorted(os.listdir(self.dir)), before)
+
+    def test_no_breaks_gives_nulls_and_exit_0(self):
+        make_run(self.dir, breaks=[0] * STAGES)
+        code, out, err = run_main([self.dir])  # figures too: they must cope
+        self.assertEqual(code, 0, err)
+        r = last_json(out)
+        for key in ("yield_p", "ncl_slope", "ncl_r2", "evsm_slope", "evsm_r2", "evz5_slope",
+                    "evz5_r2"):
+            self.assertIsNone(r[key], key)
+        self.assertEqual(r["ncl_points"], 0)
+        self.assertFalse(r["ncl_pass"] or r["evsm_pass"])
+        self.assertIn("no yield", err)
+        self.assertTrue(os.path.isfile(os.path.join(self.dir, "fig7_e_vsm.png")))
+
+    def test_too_few_post_yield_stages(self):
+        make_run(self.dir, stages=9)  # stage 8 is the only one past 2 p_y
+        code, out, err = run_main([self.dir, "--json-only"])
+        self.assertEqual(code, 0)
+        r = last_json(out)
+        self.assertIsNone(r["ncl_slope"])
+        self.assertEqual(r["ncl_points"], 1)
+        self.assertIn("no NCL slope", err)
+        self.assertTrue(any("no NCL slope" in w for w in r["warnings"]))
+
+    def test_weibull_modulus_from_config_and_default(self):
+        make_run(self.dir, config="[simulation]\nseed = 1\n[breakage]\nweibull_modulus = 6\n")
+        r = last_json(run_main([self.dir, "--json-only"])[1])
+        self.assertAlmostEqual(r["compression_law_slope"], -1.0, delta=1e-12)
+        self.assertFalse(r["ncl_pass"])
+        with open(os.path.join(self.dir, "config.toml"), "w") as f:
+            f.write("[simulation]\nseed = 1\n")
+        r = last_json(run_main([self.dir, "--json-only"])[1])
+        self.assertAlmostEqual(r["weibull_modulus"], 3.3)
+        self.assertEqual(cv.minimal_toml_value("[a]\nm = 1\n[breakage]\n weibull_modulus = 4.5 "
+                                               "# x\n", "breakage", "weibull_modulus"), 4.5)
+
+    def test_wall_time_without_summary(self):
+        make_run(self.dir, summary_wall=None)
+        r = last_json(run_main([self.dir, "--json-only"])[1])
+        self.assertAlmostEqual(r["wall_s"], sum(10.0 * (k + 1) for k in range(STAGES)))
+
+    def test_missing_column_exits_2_naming_file_and_column(self):
+        make_run(self.dir, drop_column="v_sm_star")
+        code, out, err = run_main([self.dir])
+        self.assertEqual(code, 2)
+        self.assertIn("states.csv", err)
+        self.assertIn("v_sm_star", err)
+        self.assertEqual(out, "")
+        self.assertFalse(os.path.exists(os.path.join(self.dir, "fig4_e_log_p.png")))
+
+    def test_bad_cell_exits_2_naming_line_and_column(self):
+        make_run(self.dir, bad_cell=(3, "e", "abc"))
+        code, _, err = run_main([self.dir, "--json-only"])
+        self.assertEqual(code, 2)
+        self.assertIn("states.csv: line 5, column e: 'abc'", err)
+
+    def test_missing_psd_exits_2_before_writing(self):
+        make_run(self.dir, skip_psd=12)
+        code, _, err = run_main([self.dir, "--json-only"])
+        self.assertEqual(code, 2)
+        self.assertIn("stage-012.csv: missing", err)
+        shutil.rmtree(self.dir)
+        make_run(self.dir, skip_psd=0)  # read for Fig. 5 only
+        self.assertEqual(run_main([self.dir, "--json-only"])[0], 0)
+        code, _, err = run_main([self.dir])
+        self.assertEqual(code, 2)
+        self.assertIn("stage-000.csv: missing", err)
+        self.assertFalse(any(f.endswith(".png") for f in os.listdir(self.dir)))
+
+    def test_bad_config_exits_2(self):
+        make_run(self.dir, config="[breakage]\nweibull_modulus = -1\n")
+        code, _, err = run_main([self.dir, "--json-only"])
+        self.assertEqual(code, 2)
+        self.assertIn("weibull_modulus", err)
+
+    def test_fits(self):
+        slope, intercept, r2 = cv.line_fit([0, 1, 2], [1, 3, 5])
+        self.assertEqual((slope, intercept, r2), (2.0, 1.0, 1.0))
+        c, r2 = cv.through_origin_fit([1, 2], [2, 4])
+        self.assertEqual((c, r2), (2.0, 1.0))
+        self.assertIsNone(cv.line_fit([1, 1], [1, 2]))
+        self.assertEqual(cv.json_line({"ncl_slope": float("nan")}).count("null"),
+                         len(cv.JSON_KEYS))
+
+
+if __name__ == "__main__":
+    if "--keep" in sys.argv:
+        k = sys.argv.index("--keep")
+        keep = sys.argv[k + 1]
+        del sys.argv[k:k + 2]
+        os.makedirs(keep, exist_ok=True)
+        make_run(keep)
+        sys.exit(cv.main([keep]))
+    unittest.main()
