@@ -21,3 +21,10 @@ add_subdirectory(analysis)
 add_subdirectory(packing)
 add_subdirectory(experiment)
 add_subdirectory(cli)
+
+# The analysis scripts' own tests (Debian's python3 with numpy and matplotlib,
+# installed by scripts/install-deps.sh).
+if(EXISTS /usr/bin/python3)
+  add_test(NAME tools.crushing_validation
+           COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/test_crushing_validation.py)
+endif()

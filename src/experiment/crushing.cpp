@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <utility>
 #include <vector>
 
 #include "crushdem/breakage/splitting.hpp"
@@ -16,9 +17,30 @@ std::uint64_t strength_id_of_clump(std::uint64_t clump_id) { return clump_id | 1
 
 CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSettings& settings) {
   CrushCheck out;
-  const auto contacts = contact_forces(sim);
-  const auto stresses = particle_stress(contacts, sim);
   const auto& p = sim.particles();
+  // The contacts of fragment pairs whose birth overlap is being released are
+  // left out: that force is the fragments making room for themselves (an
+  // artefact of two spheres standing in for two halves), not a load; counted,
+  // a fragment would break again at once under its sibling's push.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> releasing;
+  for (const auto& r : sim.releases()) {
+    const auto a = p.slot_of({static_cast<std::uint32_t>(r.key_a & 0xffffffffu),
+                              static_cast<std::uint32_t>(r.key_a >> 32)});
+    const auto b = p.slot_of({static_cast<std::uint32_t>(r.key_b & 0xffffffffu),
+                              static_cast<std::uint32_t>(r.key_b >> 32)});
+    if (a && b) {
+      releasing.emplace_back(std::min(*a, *b), std::max(*a, *b));
+    }
+  }
+  std::sort(releasing.begin(), releasing.end());
+  auto contacts = contact_forces(sim);
+  if (!releasing.empty()) {
+    std::erase_if(contacts, [&](const ContactForce& c) {
+      return c.kind == ContactKind::pair &&
+             std::binary_search(releasing.begin(), releasing.end(), std::pair{c.i, c.j});
+    });
+  }
+  const auto stresses = particle_stress(contacts, sim);
   const auto& cl = sim.clumps();
 
   // The bodies in body_index order: free spheres by slot, then clumps.

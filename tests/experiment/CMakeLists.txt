@@ -2,3 +2,4 @@ crushdem_add_test(test_run_driver SOURCES test_run_driver.cpp LIBS crushdem_expe
 crushdem_add_test(test_clump_run SOURCES test_clump_run.cpp LIBS crushdem_experiment)
 crushdem_add_test(test_contact_forces SOURCES test_contact_forces.cpp LIBS crushdem_experiment crushdem_packing)
 crushdem_add_test(test_triaxial SOURCES test_triaxial.cpp LIBS crushdem_experiment)
+crushdem_add_test(test_crushing SOURCES test_crushing.cpp LIBS crushdem_experiment)

@@ -1,0 +1,210 @@
+// Crushing (issue 6): the breakage check against a closed-form particle
+// stress, the split along the minor principal direction, a checkpoint holding
+// fragments, lineage and releases that restarts bit for bit, and the
+// [breakage] config's errors.
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <random>
+
+#include "crushdem/breakage/splitting.hpp"
+#include "crushdem/breakage/strength.hpp"
+#include "crushdem/core/error.hpp"
+#include "crushdem/engine/simulation.hpp"
+#include "crushdem/experiment/crushing.hpp"
+#include "crushdem/io/checkpoint.hpp"
+#include "crushdem/io/run_config.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using crushdem::Vec3;
+using crushdem::boundary::PlaneWall;
+using crushdem::engine::Simulation;
+using crushdem::engine::SimulationSettings;
+using crushdem::state::ParticleStore;
+using crushdem::state::SphereInit;
+
+constexpr double r = 1e-3;      // m
+constexpr double kn = 1e6;      // N/m
+constexpr double squeeze = 1e-5;  // m: each wall's overlap
+
+// One sphere squeezed between two walls along z: contact forces F = kn squeeze
+// at +-r, so sigma_zz = 2 r F / V and q = sqrt(2)/3 sigma_zz (uniaxial).
+Simulation squeezed_sphere() {
+  SimulationSettings s;
+  s.gravity = {0, 0, 0};
+  s.contact.law = "linear";
+  s.contact.normal_stiffness = kn;
+  s.contact.friction = 0.5;
+  s.time.density_scaling = true;
+  s.walls = {PlaneWall{"bottom", {0, 0, -(r - squeeze)}, {0, 0, 1}, {}},
+             PlaneWall{"top", {0, 0, r - squeeze}, {0, 0, -1}, {}}};
+  ParticleStore p;
+  SphereInit init;
+  init.radius = r;
+  init.density = 2650;
+  p.add(init);
+  Simulation sim(s, std::move(p));
+  sim.step();
+  return sim;
+}
+
+double closed_form_q() {
+  const double volume = 4.0 / 3.0 * std::numbers::pi * r * r * r;
+  const double sigma = 2 * r * kn * squeeze / volume;
+  return std::sqrt(2.0) / 3.0 * sigma;
+}
+
+// q0 such that the sphere's strength is `fraction` of its closed-form q.
+crushdem::breakage::CrushingSettings settings_for(const Simulation& sim, double fraction) {
+  crushdem::breakage::CrushingSettings c;
+  c.weibull.q0_ref = 1;
+  const auto id = crushdem::experiment::strength_id_of_sphere(sim.particles().handle[0].key());
+  const double unit = crushdem::breakage::strength_of(c.weibull, c.seed, id, 2 * r);
+  c.weibull.q0_ref = fraction * closed_form_q() / unit;
+  return c;
+}
+
+TEST(Crushing, BreaksExactlyWhenTheClosedFormStressReachesTheStrength) {
+  {
+    Simulation sim = squeezed_sphere();
+    const auto check = crushdem::experiment::check_crushing(sim, settings_for(sim, 1.001));
+    EXPECT_EQ(check.breaks, 0u);
+    EXPECT_EQ(check.checked, 1u);
+    EXPECT_NEAR(check.max_stress_ratio, 1 / 1.001, 1e-9);
+    EXPECT_EQ(sim.particles().size(), 1u);
+  }
+  Simulation sim = squeezed_sphere();
+  const auto check = crushdem::experiment::check_crushing(sim, settings_for(sim, 0.999));
+  EXPECT_EQ(check.breaks, 1u);
+  EXPECT_NEAR(check.max_stress_ratio, 1 / 0.999, 1e-9);
+  const auto& p = sim.particles();
+  ASSERT_EQ(p.size(), 2u);
+  // The minor principal stress is in the xy-plane (0 there, compression along
+  // z): the fragments sit side by side in the plane z = 0, at +-(r - r_f).
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_NEAR(p.z[i], 0.0, 1e-15);
+    EXPECT_NEAR(std::hypot(p.x[i], p.y[i]), r * (1 - std::cbrt(0.5)), 1e-15);
+    EXPECT_EQ(p.splits[i], 1);
+  }
+  // Fewer contacts than min_contacts: not checked.
+  Simulation again = squeezed_sphere();
+  auto c = settings_for(again, 0.5);
+  c.min_contacts = 3;
+  EXPECT_EQ(crushdem::experiment::check_crushing(again, c).checked, 0u);
+}
+
+ParticleStore cloud(int count) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(0, 1);
+  ParticleStore p;
+  std::vector<std::pair<Vec3, double>> placed;
+  while (static_cast<int>(placed.size()) < count) {
+    const double radius = 0.5e-3 + 0.5e-3 * u(rng);
+    const Vec3 x{0.01 * u(rng), 0.01 * u(rng), 0.01 * u(rng)};
+    bool free = true;
+    for (const auto& [y, ry] : placed) {
+      free = free && crushdem::norm(x - y) >= radius + ry;
+    }
+    if (free) {
+      placed.emplace_back(x, radius);
+      SphereInit s;
+      s.x = x.x;
+      s.y = x.y;
+      s.z = x.z;
+      s.vx = 0.05 * (u(rng) - 0.5);
+      s.vy = 0.05 * (u(rng) - 0.5);
+      s.radius = radius;
+      s.density = 2650;
+      p.add(s);
+    }
+  }
+  return p;
+}
+
+TEST(Crushing, CheckpointWithFragmentsRestartsBitForBit) {
+  SimulationSettings s;
+  s.gravity = {0, 0, -9.81};
+  s.contact.law = "linear";
+  s.contact.normal_stiffness = 1e5;
+  s.local_damping = 0.3;
+  s.time.density_scaling = true;
+  s.threads = 2;
+  const ParticleStore original = cloud(60);
+  Simulation sim(s, original);
+  sim.run(100);
+  std::vector<crushdem::engine::SphereBreak> breaks;
+  for (std::uint32_t slot : {2u, 11u, 30u}) {
+    const auto& p = sim.particles();
+    crushdem::breakage::SphereParent parent{{p.x[slot], p.y[slot], p.z[slot]},
+                                            {p.vx[slot], p.vy[slot], p.vz[slot]},
+                                            {p.wx[slot], p.wy[slot], p.wz[slot]},
+                                            p.radius[slot],
+                                            2650};
+    breaks.push_back({slot, crushdem::breakage::split_sphere(parent, {0, 0, 1}).fragments});
+  }
+  sim.apply_breaks(breaks, {}, {crushdem::breakage::FragmentOverlap::gradual, 5000});
+  sim.run(200);
+  ASSERT_FALSE(sim.releases().empty());
+  const fs::path file = fs::path(CRUSHDEM_BINARY_DIR) / "test_crushing_restart.ckpt";
+  crushdem::io::write_checkpoint(file, crushdem::io::capture_checkpoint(sim, 42));
+  crushdem::io::align_with_restart(sim);
+  auto checkpoint = crushdem::io::read_checkpoint(file);
+  auto restarted_settings = s;
+  restarted_settings.time.timestep = checkpoint.timestep;
+  Simulation restarted(restarted_settings, original);  // 60 particles: the checkpoint has 63
+  crushdem::io::restore_checkpoint(restarted, std::move(checkpoint), file.string());
+  EXPECT_EQ(restarted.releases().size(), sim.releases().size());
+  sim.run(2000);
+  restarted.run(2000);
+  const auto& a = sim.particles();
+  const auto& b = restarted.particles();
+  ASSERT_EQ(a.size(), 63u);
+  ASSERT_EQ(b.size(), a.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(a.x[i]), std::bit_cast<std::uint64_t>(b.x[i])) << i;
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(a.vz[i]), std::bit_cast<std::uint64_t>(b.vz[i])) << i;
+    ASSERT_EQ(a.splits[i], b.splits[i]);
+    ASSERT_EQ(a.parent[i], b.parent[i]);
+  }
+  fs::remove(file);
+}
+
+std::string error_of(const std::string& breakage, bool density_scaling = true) {
+  const fs::path dir = fs::path(CRUSHDEM_BINARY_DIR) / "test_crushing_config";
+  fs::create_directories(dir);
+  const fs::path file = dir / "c.toml";
+  std::ofstream(file) << "[simulation]\ndensity_scaling = " << (density_scaling ? "true" : "false")
+                      << "\n[cell]\nradius = 0.005\nheight = 0.02\n[sample]\ncount = 10\nd = 0.002\n"
+                         "density = 2650.0\n[protocol]\nstart_stress = 1e6\nend_stress = 1e7\n"
+                         "stages = 2\n[contact]\nlaw = \"hertz_mindlin\"\n[breakage]\n"
+                      << breakage;
+  try {
+    crushdem::io::read_run_config(file);
+  } catch (const crushdem::InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Crushing, BadBreakageConfigsAreRefusedByName) {
+  EXPECT_EQ(error_of("weibull_modulus = 3.3\n"), "");
+  EXPECT_NE(error_of("weibull_modulus = -1.0\n").find("breakage.weibull_modulus"), std::string::npos);
+  EXPECT_NE(error_of("q0 = 0.0\n").find("breakage.q0"), std::string::npos);
+  const std::string policy = error_of("overlap = \"explode\"\n");
+  EXPECT_NE(policy.find("breakage.overlap"), std::string::npos);
+  EXPECT_NE(policy.find("explode"), std::string::npos);
+  EXPECT_NE(policy.find("gradual"), std::string::npos);
+  EXPECT_NE(error_of("check_interval = 0\n").find("breakage.check_interval"), std::string::npos);
+  EXPECT_NE(error_of("release_steps = -3\n").find("breakage.release_steps"), std::string::npos);
+  EXPECT_NE(error_of("strength = 3\n").find("breakage.strength"), std::string::npos);
+  const std::string scaling = error_of("seed = 4\n", false);
+  EXPECT_NE(scaling.find("simulation.density_scaling"), std::string::npos);
+}
+
+}  // namespace
