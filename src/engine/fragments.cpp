@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 #include <tuple>
+#include <unordered_map>
+#include <utility>
 
 #include "crushdem/core/error.hpp"
 #include "crushdem/engine/simulation.hpp"
@@ -91,8 +93,8 @@ BreakReport Simulation::apply_breaks(std::span<const SphereBreak> spheres,
                                      std::span<const ClumpBreak> clumps, const FragmentPolicy& policy) {
   check_fragments(spheres, clumps);
   BreakReport report;
-  for (const auto& b : spheres) {
-    split_in_place(b, policy, report);
+  if (!spheres.empty()) {
+    split_spheres_in_place(spheres, policy, report);
   }
   if (clumps.empty()) {
     return report;
@@ -172,138 +174,215 @@ BreakReport Simulation::apply_breaks(std::span<const SphereBreak> spheres,
   return report;
 }
 
-void Simulation::split_in_place(const SphereBreak& b, const FragmentPolicy& policy, BreakReport& report) {
+void Simulation::split_spheres_in_place(std::span<const SphereBreak> breaks, const FragmentPolicy& policy,
+                                        BreakReport& report) {
   auto& p = particles_;
-  const std::uint32_t s = b.slot;
-  const std::size_t old_size = p.size();
-  const bool incremental = !force_rebuild_ && x_ref_.size() == old_size;
-  // The parent's displacement since the last rebuild: the fragments inherit it
-  // (their reference positions are theirs less it), so the Verlet bound of the
-  // parent's candidates covers them (docs/breakage.md).
-  const Vec3 moved = incremental ? Vec3{p.x[s] - x_ref_[s], p.y[s] - y_ref_[s], p.z[s] - z_ref_[s]}
-                                 : Vec3{};
-  const Vec3 force = 0.5 * Vec3{p.fx[s], p.fy[s], p.fz[s]};
-  const Vec3 torque = 0.5 * Vec3{p.tx[s], p.ty[s], p.tz[s]};
-  const std::uint64_t parent_key = p.handle[s].key();
-  std::array<state::SphereInit, 2> f = b.fragments;
-  for (auto& fragment : f) {
-    fragment.parent = parent_key;
-    fragment.splits = static_cast<std::uint16_t>(p.splits[s] + 1);
-  }
-  // The parent's own releases (it was a fragment whose overlap with a sibling
-  // was still being followed): its effective overlap with that sphere is the
-  // geometric one less the offset, and a fragment must not start deeper than
-  // that (or the grandchildren would be pushed off their uncle at full force).
-  struct Inherited {
-    std::uint64_t other;
-    double effective;  // [m] the parent's overlap with `other` beyond its offset
-  };
-  std::vector<Inherited> inherited;
-  for (const auto& r : releases_) {
-    if (r.key_a != parent_key && r.key_b != parent_key) {
-      continue;
-    }
-    const std::uint64_t other = r.key_a == parent_key ? r.key_b : r.key_a;
-    if (const auto o = p.slot_of(handle_of_key(other))) {
-      const double d = norm(Vec3{p.x[*o] - p.x[s], p.y[*o] - p.y[s], p.z[*o] - p.z[s]});
-      inherited.push_back({other, p.radius[s] + p.radius[*o] - d - r.offset});
-    }
-  }
-  const state::ParticleHandle h0 = p.replace(s, f[0]);
-  const state::ParticleHandle h1 = p.add(f[1]);
-  const auto n = static_cast<std::uint32_t>(old_size);
-  for (const auto& in : inherited) {
-    const auto o = p.slot_of(handle_of_key(in.other));
-    for (const auto& [slot, h] : {std::pair{s, h0}, std::pair{n, h1}}) {
-      const double d = norm(Vec3{p.x[*o] - p.x[slot], p.y[*o] - p.y[slot], p.z[*o] - p.z[slot]});
-      const double excess = p.radius[slot] + p.radius[*o] - d - std::max(in.effective, 0.0);
-      if (excess > 0) {
-        releases_.push_back({h.key(), in.other, excess, excess, step_, policy.release_steps});
-      }
-    }
-  }
-  for (const std::uint32_t slot : {s, n}) {
-    p.fx[slot] = force.x;
-    p.fy[slot] = force.y;
-    p.fz[slot] = force.z;
-    p.tx[slot] = torque.x;
-    p.ty[slot] = torque.y;
-    p.tz[slot] = torque.z;
-    if (settings_.time.density_scaling) {
-      scale_sphere_inertia(slot);
-    }
-  }
-
-  // The fragments' mutual overlap.
-  const double dx = p.x[n] - p.x[s];
-  const double dy = p.y[n] - p.y[s];
-  const double dz = p.z[n] - p.z[s];
-  const double overlap = p.radius[s] + p.radius[n] - std::sqrt(dx * dx + dy * dy + dz * dz);
-  if (overlap > 0) {
-    report.overlap_energy += kernel_->normal_energy(overlap, p.radius[s], p.radius[n], p.mass[s], p.mass[n]);
-    report.max_overlap_ratio = std::max(report.max_overlap_ratio, overlap / std::min(p.radius[s], p.radius[n]));
-    if (policy.overlap == FragmentOverlap::gradual) {
-      releases_.push_back({h0.key(), h1.key(), overlap, overlap, step_, policy.release_steps});
-    }
-  }
-  ++report.breaks;
-  if (!incremental) {
-    force_rebuild_ = true;
-    return;
-  }
-
-  // Reference positions of the fragments.
-  x_ref_[s] = p.x[s] - moved.x;
-  y_ref_[s] = p.y[s] - moved.y;
-  z_ref_[s] = p.z[s] - moved.z;
-  x_ref_.push_back(p.x[n] - moved.x);
-  y_ref_.push_back(p.y[n] - moved.y);
-  z_ref_.push_back(p.z[n] - moved.z);
-
-  // Pairs: the parent's entries become fragment 0's (fresh history); fragment
-  // 1 gets a copy of each, (other, n) since n is the largest slot, and the
-  // sibling pair (s, n). The new entries are merged in (i, j) order, which the
-  // kernel's thread partition needs.
+  auto& pc = pairs_;
+  const bool incremental = !force_rebuild_ && x_ref_.size() == p.size();
+  // The batch's bookkeeping, so that a batch costs O(pairs + breaks x degree),
+  // not O(pairs) per break: the pairs of each slot (CSR over the current
+  // list), the new entries with their own per-slot index, the releases by key.
   struct Entry {
     std::uint32_t i, j;
     std::uint64_t ki, kj;
   };
   std::vector<Entry> added;
-  auto& pc = pairs_;
-  for (std::size_t k = 0; k < pc.size(); ++k) {
-    if (pc.i[k] != s && pc.j[k] != s) {
+  std::vector<std::uint32_t> first;   // CSR offsets, slots of the current list
+  std::vector<std::uint32_t> listed;  // pair indices
+  std::vector<std::vector<std::uint32_t>> added_of;  // slot -> indices into `added`
+  if (incremental) {
+    first.assign(p.size() + 1, 0);
+    for (std::size_t k = 0; k < pc.size(); ++k) {
+      ++first[pc.i[k] + 1];
+      ++first[pc.j[k] + 1];
+    }
+    for (std::size_t q = 1; q < first.size(); ++q) {
+      first[q] += first[q - 1];
+    }
+    listed.resize(first.back());
+    std::vector<std::uint32_t> fill(first.begin(), first.end() - 1);
+    for (std::size_t k = 0; k < pc.size(); ++k) {
+      listed[fill[pc.i[k]]++] = static_cast<std::uint32_t>(k);
+      listed[fill[pc.j[k]]++] = static_cast<std::uint32_t>(k);
+    }
+    added_of.resize(p.size() + breaks.size());
+  }
+  std::unordered_multimap<std::uint64_t, std::size_t> releases_of;  // key -> index into releases_
+  for (std::size_t q = 0; q < releases_.size(); ++q) {
+    releases_of.emplace(releases_[q].key_a, q);
+    releases_of.emplace(releases_[q].key_b, q);
+  }
+  auto add_release = [&](const contact::PairRelease& r) {
+    releases_.push_back(r);
+    releases_of.emplace(r.key_a, releases_.size() - 1);
+    releases_of.emplace(r.key_b, releases_.size() - 1);
+  };
+  auto add_entry = [&](std::uint32_t i, std::uint32_t j, std::uint64_t ki, std::uint64_t kj) {
+    added.push_back({i, j, ki, kj});
+    added_of[i].push_back(static_cast<std::uint32_t>(added.size() - 1));
+    added_of[j].push_back(static_cast<std::uint32_t>(added.size() - 1));
+  };
+
+  for (const auto& b : breaks) {
+    const std::uint32_t s = b.slot;
+    const auto n = static_cast<std::uint32_t>(p.size());
+    // The parent's displacement since the last rebuild: the fragments inherit
+    // it (their reference positions are theirs less it), so the Verlet bound
+    // of the parent's candidates covers them (docs/breakage.md).
+    const Vec3 moved = incremental ? Vec3{p.x[s] - x_ref_[s], p.y[s] - y_ref_[s], p.z[s] - z_ref_[s]}
+                                   : Vec3{};
+    const Vec3 force = 0.5 * Vec3{p.fx[s], p.fy[s], p.fz[s]};
+    const Vec3 torque = 0.5 * Vec3{p.tx[s], p.ty[s], p.tz[s]};
+    const std::uint64_t parent_key = p.handle[s].key();
+    std::array<state::SphereInit, 2> f = b.fragments;
+    for (auto& fragment : f) {
+      fragment.parent = parent_key;
+      fragment.splits = static_cast<std::uint16_t>(p.splits[s] + 1);
+    }
+    // The parent's own releases (it was a fragment whose overlap with a
+    // sibling was still being followed): its effective overlap with that
+    // sphere is the geometric one less the offset, and a fragment must not
+    // start deeper than that (or the grandchildren would be pushed off their
+    // uncle at full force).
+    struct Inherited {
+      std::uint64_t other;
+      double effective;  // [m] the parent's overlap with `other` beyond its offset
+    };
+    std::vector<Inherited> inherited;
+    const auto [lo, hi] = releases_of.equal_range(parent_key);
+    for (auto it = lo; it != hi; ++it) {
+      const auto& r = releases_[it->second];
+      const std::uint64_t other = r.key_a == parent_key ? r.key_b : r.key_a;
+      if (const auto o = p.slot_of(handle_of_key(other))) {
+        const double d = norm(Vec3{p.x[*o] - p.x[s], p.y[*o] - p.y[s], p.z[*o] - p.z[s]});
+        inherited.push_back({other, p.radius[s] + p.radius[*o] - d - r.offset});
+      }
+    }
+    const state::ParticleHandle h0 = p.replace(s, f[0]);
+    const state::ParticleHandle h1 = p.add(f[1]);
+    for (const auto& in : inherited) {
+      const auto o = p.slot_of(handle_of_key(in.other));
+      for (const auto& [slot, h] : {std::pair{s, h0}, std::pair{n, h1}}) {
+        const double d = norm(Vec3{p.x[*o] - p.x[slot], p.y[*o] - p.y[slot], p.z[*o] - p.z[slot]});
+        const double excess = p.radius[slot] + p.radius[*o] - d - std::max(in.effective, 0.0);
+        if (excess > 0) {
+          add_release({h.key(), in.other, excess, excess, step_, policy.release_steps});
+        }
+      }
+    }
+    for (const std::uint32_t slot : {s, n}) {
+      p.fx[slot] = force.x;
+      p.fy[slot] = force.y;
+      p.fz[slot] = force.z;
+      p.tx[slot] = torque.x;
+      p.ty[slot] = torque.y;
+      p.tz[slot] = torque.z;
+      if (settings_.time.density_scaling) {
+        scale_sphere_inertia(slot);
+      }
+    }
+    // The fragments' mutual overlap.
+    const double gap = norm(Vec3{p.x[n] - p.x[s], p.y[n] - p.y[s], p.z[n] - p.z[s]});
+    const double overlap = p.radius[s] + p.radius[n] - gap;
+    if (overlap > 0) {
+      report.overlap_energy += kernel_->normal_energy(overlap, p.radius[s], p.radius[n], p.mass[s], p.mass[n]);
+      report.max_overlap_ratio = std::max(report.max_overlap_ratio, overlap / std::min(p.radius[s], p.radius[n]));
+      if (policy.overlap == FragmentOverlap::gradual) {
+        add_release({h0.key(), h1.key(), overlap, overlap, step_, policy.release_steps});
+      }
+    }
+    ++report.breaks;
+    if (!incremental) {
       continue;
     }
-    const bool first = pc.i[k] == s;
-    (first ? pc.key_i[k] : pc.key_j[k]) = h0.key();
-    pc.sx[k] = pc.sy[k] = pc.sz[k] = 0;
-    pc.contact_stamp[k] = 0;
-    const std::uint32_t other = first ? pc.j[k] : pc.i[k];
-    added.push_back({other, n, first ? pc.key_j[k] : pc.key_i[k], h1.key()});
+
+    // Reference positions of the fragments.
+    x_ref_[s] = p.x[s] - moved.x;
+    y_ref_[s] = p.y[s] - moved.y;
+    z_ref_[s] = p.z[s] - moved.z;
+    x_ref_.push_back(p.x[n] - moved.x);
+    y_ref_.push_back(p.y[n] - moved.y);
+    z_ref_.push_back(p.z[n] - moved.z);
+
+    // Pairs: the parent's entries (in the list, and new ones of this batch)
+    // become fragment 0's with fresh history; fragment 1 gets a copy of each,
+    // (other, n) since n is the largest slot so far, and the sibling pair (s, n).
+    if (s < first.size() - 1) {
+      for (std::uint32_t q = first[s]; q < first[s + 1]; ++q) {
+        const std::uint32_t k = listed[q];
+        const bool is_i = pc.i[k] == s;
+        (is_i ? pc.key_i[k] : pc.key_j[k]) = h0.key();
+        pc.sx[k] = pc.sy[k] = pc.sz[k] = 0;
+        pc.contact_stamp[k] = 0;
+        const std::uint32_t other = is_i ? pc.j[k] : pc.i[k];
+        add_entry(other, n, p.handle[other].key(), h1.key());
+      }
+    }
+    const std::vector<std::uint32_t> mine = added_of[s];  // a copy: add_entry appends to it
+    for (const std::uint32_t q : mine) {
+      Entry& e = added[q];
+      const bool is_i = e.i == s;
+      (is_i ? e.ki : e.kj) = h0.key();
+      const std::uint32_t other = is_i ? e.j : e.i;
+      if (other != n) {
+        add_entry(other, n, p.handle[other].key(), h1.key());
+      }
+    }
+    add_entry(s, n, h0.key(), h1.key());
+
+    // Walls: same for the (sphere, wall) entries (sorted by slot: n goes last).
+    auto& w = walls_;
+    const std::size_t entries = w.size();
+    for (std::size_t e = 0; e < entries; ++e) {
+      if (w.slot[e] != s) {
+        continue;
+      }
+      w.key[e] = h0.key();
+      w.sx[e] = w.sy[e] = w.sz[e] = 0;
+      w.fx[e] = w.fy[e] = w.fz[e] = 0;
+      w.touching[e] = 0;
+      const std::uint32_t wall = w.wall[e];
+      w.slot.push_back(n);
+      w.wall.push_back(wall);
+      w.key.push_back(h1.key());
+      for (auto* v : {&w.sx, &w.sy, &w.sz, &w.fx, &w.fy, &w.fz}) {
+        v->push_back(0);
+      }
+      w.touching.push_back(0);
+    }
+    // Membrane candidates (ascending slots: n goes last).
+    if (membrane_ && membrane_candidates_valid_ &&
+        std::binary_search(membrane_candidates_.begin(), membrane_candidates_.end(), s)) {
+      membrane_candidates_.push_back(n);
+    }
   }
-  added.push_back({s, n, h0.key(), h1.key()});
+  if (!incremental) {
+    force_rebuild_ = true;
+    return;
+  }
+
+  // One merge of the new entries into the list, in (i, j) order (the kernel's
+  // thread partition needs it).
   std::sort(added.begin(), added.end(),
             [](const Entry& u, const Entry& v) { return std::tie(u.i, u.j) < std::tie(v.i, v.j); });
-  const std::size_t total = pc.size() + added.size();
   contact::PairContacts merged;
-  merged.stamp = pc.stamp;
-  for (auto* v : {&merged.i, &merged.j}) {
+  const std::size_t total = pc.size() + added.size();
+  for (auto* v : {&merged.i, &merged.j, &merged.contact_stamp}) {
     v->reserve(total);
   }
-  std::size_t a = 0;
+  std::size_t q = 0;
   for (std::size_t k = 0; k <= pc.size(); ++k) {
     const bool more = k < pc.size();
-    while (a < added.size() &&
-           (!more || std::tie(added[a].i, added[a].j) < std::tie(pc.i[k], pc.j[k]))) {
-      merged.i.push_back(added[a].i);
-      merged.j.push_back(added[a].j);
-      merged.key_i.push_back(added[a].ki);
-      merged.key_j.push_back(added[a].kj);
+    while (q < added.size() && (!more || std::tie(added[q].i, added[q].j) < std::tie(pc.i[k], pc.j[k]))) {
+      merged.i.push_back(added[q].i);
+      merged.j.push_back(added[q].j);
+      merged.key_i.push_back(added[q].ki);
+      merged.key_j.push_back(added[q].kj);
       merged.sx.push_back(0);
       merged.sy.push_back(0);
       merged.sz.push_back(0);
       merged.contact_stamp.push_back(0);
-      ++a;
+      ++q;
     }
     if (!more) {
       break;
@@ -327,31 +406,6 @@ void Simulation::split_in_place(const SphereBreak& b, const FragmentPolicy& poli
   pc.contact_stamp.swap(merged.contact_stamp);
   pc.rest_overlap.clear();  // update_releases() sets it again for the new order
   rest_indices_.clear();
-
-  // Walls: same for the (sphere, wall) entries (sorted by slot: n goes last).
-  auto& w = walls_;
-  const std::size_t entries = w.size();
-  for (std::size_t e = 0; e < entries; ++e) {
-    if (w.slot[e] != s) {
-      continue;
-    }
-    w.key[e] = h0.key();
-    w.sx[e] = w.sy[e] = w.sz[e] = 0;
-    w.fx[e] = w.fy[e] = w.fz[e] = 0;
-    w.touching[e] = 0;
-    w.slot.push_back(n);
-    w.wall.push_back(w.wall[e]);
-    w.key.push_back(h1.key());
-    for (auto* v : {&w.sx, &w.sy, &w.sz, &w.fx, &w.fy, &w.fz}) {
-      v->push_back(0);
-    }
-    w.touching.push_back(0);
-  }
-  // Membrane candidates (ascending slots: n goes last).
-  if (membrane_ && membrane_candidates_valid_ &&
-      std::binary_search(membrane_candidates_.begin(), membrane_candidates_.end(), s)) {
-    membrane_candidates_.push_back(n);
-  }
 }
 
 void Simulation::update_releases() {
@@ -369,15 +423,24 @@ void Simulation::update_releases() {
   } else {
     pc.rest_overlap.assign(pc.size(), 0.0);
   }
+  // rest_indices_[q] is record q's pair index of the last step: a hint, checked
+  // before use (the list may have been rebuilt or merged since).
+  const std::vector<std::size_t> hint = std::move(rest_indices_);
   rest_indices_.clear();
   std::size_t kept = 0;
-  for (auto r : releases_) {
+  for (std::size_t q = 0; q < releases_.size(); ++q) {
+    auto r = releases_[q];
     const auto a = p.slot_of(handle_of_key(r.key_a));
     const auto b = p.slot_of(handle_of_key(r.key_b));
     if (!a || !b) {
       continue;
     }
-    const std::size_t k = pc.find(std::min(*a, *b), std::max(*a, *b));
+    const std::uint32_t lo = std::min(*a, *b);
+    const std::uint32_t hi = std::max(*a, *b);
+    std::size_t k = q < hint.size() ? hint[q] : pc.size();
+    if (k >= pc.size() || pc.i[k] != lo || pc.j[k] != hi) {
+      k = pc.find(lo, hi);
+    }
     if (k == pc.size()) {
       continue;
     }

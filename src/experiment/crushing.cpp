@@ -149,7 +149,45 @@ PackingMeasures measure_packing(const engine::Simulation& sim) {
   m.v_z5_star = analysis::low_coordination_particles(set, contacts, 5).volume_star;
   m.psd = analysis::particle_size_distribution(set);
   m.fractal = analysis::fit_fractal_dimension(m.psd, 0, 0);
+  double v_solid = 0;
+  for (const double v : set.volume) {
+    v_solid += v;
+  }
+  double lens = 0;
+  for (const auto& r : sim.releases()) {
+    const auto a = p.slot_of({static_cast<std::uint32_t>(r.key_a & 0xffffffffu),
+                              static_cast<std::uint32_t>(r.key_a >> 32)});
+    const auto b = p.slot_of({static_cast<std::uint32_t>(r.key_b & 0xffffffffu),
+                              static_cast<std::uint32_t>(r.key_b >> 32)});
+    if (a && b) {
+      const double d = norm(Vec3{p.x[*b] - p.x[*a], p.y[*b] - p.y[*a], p.z[*b] - p.z[*a]});
+      lens += lens_volume(p.radius[*a], p.radius[*b], d);
+    }
+  }
+  m.v_overlap_star = lens / v_solid;
   return m;
+}
+
+bool forced_releases(const engine::Simulation& sim) {
+  for (const auto& r : sim.releases()) {
+    if (r.steps > 0 && sim.step_count() < r.birth_step + r.steps) {
+      return true;
+    }
+  }
+  return false;
+}
+
+double lens_volume(double r1, double r2, double d) {
+  if (d >= r1 + r2) {
+    return 0;
+  }
+  const double small = std::min(r1, r2);
+  if (d <= std::abs(r1 - r2)) {
+    return 4.0 / 3.0 * std::numbers::pi * small * small * small;  // one inside the other
+  }
+  const double h = r1 + r2 - d;
+  return std::numbers::pi * h * h *
+         (d * d + 2 * d * r1 - 3 * r1 * r1 + 2 * d * r2 + 6 * r1 * r2 - 3 * r2 * r2) / (12 * d);
 }
 
 }  // namespace crushdem::experiment

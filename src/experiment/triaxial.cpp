@@ -194,22 +194,23 @@ struct StageState {
   double v_sm_star = 0, v_z5_star = 0;
   double fractal_d = 0, fractal_r2 = 0, fractal_decades = 0;
   double overlap_energy = 0;  // [J] cumulative elastic energy of the fragments' birth overlaps
+  double v_overlap_star = 0;  // lens volume of fragment pairs still overlapping / V_S
 };
 
 const char* states_header =
     "stage,sigma_axial,sigma_radial,p,q,v_total,v_solid,e,n,particles,coordination,"
     "unbalanced_force_ratio,inertial_number,steps,wall_s,target_stress,time,kinetic_energy,"
     "membrane_contacts,converged,breaks,d_min,v_sm_star,v_z5_star,fractal_d,fractal_r2,fractal_decades,"
-    "d_max,overlap_energy\n";
+    "d_max,overlap_energy,v_overlap_star\n";
 
 std::string states_row(const StageState& s) {
   return fmt::format(
       "{},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{},{:.6f},{:.6e},{:.6e},{},{:.3f},"
-      "{:.9e},{:.9e},{:.6e},{},{},{},{:.9e},{:.9e},{:.9e},{:.6f},{:.6f},{:.6f},{:.9e},{:.6e}\n",
+      "{:.9e},{:.9e},{:.6e},{},{},{},{:.9e},{:.9e},{:.9e},{:.6f},{:.6f},{:.6f},{:.9e},{:.6e},{:.6e}\n",
       s.stage, s.sigma_axial, s.sigma_radial, s.p, s.q, s.v_total, s.v_solid, s.e, s.n, s.particles,
       s.coordination, s.unbalanced_force_ratio, s.inertial_number, s.steps, s.wall_s, s.target, s.time,
       s.kinetic_energy, s.membrane_contacts, s.converged ? 1 : 0, s.breaks, s.d_min, s.v_sm_star,
-      s.v_z5_star, s.fractal_d, s.fractal_r2, s.fractal_decades, s.d_max, s.overlap_energy);
+      s.v_z5_star, s.fractal_d, s.fractal_r2, s.fractal_decades, s.d_max, s.overlap_energy, s.v_overlap_star);
 }
 
 // Where a stage (or the preparation) stands between two equilibrium checks:
@@ -268,9 +269,10 @@ class StageRunner {
       const double err_r = std::abs(c.radial_stress / target - 1);
       const bool servo_ok = err_a < t_.servo_error && err_r < t_.servo_error;
       // Equilibrium also needs the crushing to have stopped: no break in the
-      // interval (overlaps still being followed apart are fine: they push nothing).
+      // interval, and no fragment overlap still under a forced release (those
+      // still push; overlaps only being followed apart push nothing).
       bool done = false;
-      const bool crushing_ok = breaks == 0;
+      const bool crushing_ok = breaks == 0 && !forced_releases(sim_);
       const bool kinetic_ok = sim_.kinetic_energy() < t_.kinetic_energy_ratio * std::max(p, 0.0) * c.volume;
       if (servo_ok && kinetic_ok && crushing_ok && s.inertial_number < t_.inertial_number) {
         const auto d = diagnostics_->measure(sim_);
@@ -310,6 +312,7 @@ class StageRunner {
     s.d_max = packing.d_max;
     s.v_sm_star = packing.v_sm_star;
     s.v_z5_star = packing.v_z5_star;
+    s.v_overlap_star = packing.v_overlap_star;
     s.fractal_d = packing.fractal.dimension;
     s.fractal_r2 = packing.fractal.r2;
     s.fractal_decades = packing.fractal.decades;
@@ -431,7 +434,8 @@ void for_each_record_number(State& s, F&& f) {
   for (auto* v : {&s.target, &s.sigma_axial, &s.sigma_radial, &s.p, &s.q, &s.v_total, &s.v_solid,
                   &s.e, &s.n, &s.coordination, &s.unbalanced_force_ratio, &s.inertial_number,
                   &s.time, &s.kinetic_energy, &s.d_min, &s.d_max, &s.v_sm_star, &s.v_z5_star,
-                  &s.fractal_d, &s.fractal_r2, &s.fractal_decades, &s.overlap_energy}) {
+                  &s.fractal_d, &s.fractal_r2, &s.fractal_decades, &s.overlap_energy,
+                  &s.v_overlap_star}) {
     f(*v);
   }
 }

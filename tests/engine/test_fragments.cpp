@@ -162,8 +162,14 @@ TEST(Fragments, InheritedCandidatesMissNoContact) {
   settings.neighbour_skin = 0.4e-3;
   Simulation sim(settings, cloud(120, 7));
   sim.run(50);
+  // Two of the broken spheres are each other's candidates (the batch must see
+  // the pair of their fragments too).
+  const auto& list = sim.pair_contacts();
+  ASSERT_GT(list.size(), 0u);
+  std::set<std::uint32_t> chosen{list.i[0], list.j[0], 17u, 40u, 99u};
+  ASSERT_EQ(chosen.size(), 5u);
   std::vector<SphereBreak> breaks;
-  for (std::uint32_t s : {3u, 17u, 40u, 41u, 99u}) {
+  for (std::uint32_t s : chosen) {
     breaks.push_back(break_of(sim, s, Vec3{1.0 * s, 2, -1}));
   }
   const std::size_t builds = sim.broad_phase().builds();

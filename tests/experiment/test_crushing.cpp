@@ -208,3 +208,18 @@ TEST(Crushing, BadBreakageConfigsAreRefusedByName) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(Crushing, LensVolumeClosedForms) {
+  using crushdem::experiment::lens_volume;
+  // Two unit spheres one radius apart: 5 pi / 12.
+  EXPECT_NEAR(lens_volume(1, 1, 1), 5 * std::numbers::pi / 12, 1e-14);
+  EXPECT_EQ(lens_volume(1, 0.5, 1.5), 0.0);
+  EXPECT_NEAR(lens_volume(1, 0.2, 0.5), 4.0 / 3.0 * std::numbers::pi * 0.008, 1e-15);
+  // A sphere's two fragments at birth: 1.296 r^3 of the parent's 4.19 r^3 (docs/breakage.md).
+  const double rf = std::cbrt(0.5);
+  EXPECT_NEAR(lens_volume(rf, rf, 2 * (1 - rf)), 1.2960, 5e-4);
+}
+
+}  // namespace

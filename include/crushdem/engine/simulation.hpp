@@ -224,7 +224,8 @@ private:
   void scale_sphere_inertia(std::size_t slot);
   void scale_clump_inertia(std::size_t clump);
   void check_fragments(std::span<const SphereBreak> spheres, std::span<const ClumpBreak> clumps) const;
-  void split_in_place(const SphereBreak& b, const FragmentPolicy& policy, BreakReport& report);
+  void split_spheres_in_place(std::span<const SphereBreak> breaks, const FragmentPolicy& policy,
+                              BreakReport& report);
   void update_releases();
   void membrane_forces();
   // Squared displacement of slot i since the last neighbour rebuild [m^2].

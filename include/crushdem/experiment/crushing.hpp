@@ -42,9 +42,19 @@ struct PackingMeasures {
   double d_min = 0, d_max = 0;  // [m] smallest and largest d_e
   double v_sm_star = 0;         // V_sm / V_S, smallest particles Z_sm <= Z_bg
   double v_z5_star = 0;         // volume of bodies with <= 5 contact points / V_S
+  // Lens volume of the fragment pairs whose birth overlap is still an offset
+  // (Simulation::releases()), / V_S: solid volume that V_S counts twice.
+  double v_overlap_star = 0;
   std::vector<analysis::PsdRow> psd;
   analysis::FractalFit fractal;  // automatic range (docs/analysis.md)
 };
 [[nodiscard]] PackingMeasures measure_packing(const engine::Simulation& sim);
+
+// True while some fragment overlap is under a forced release (release_steps > 0
+// and not yet over): the fragments are still pushing their neighbours apart.
+[[nodiscard]] bool forced_releases(const engine::Simulation& sim);
+
+// Volume of the lens where two spheres of radii r1, r2 at centre distance d overlap [m^3].
+[[nodiscard]] double lens_volume(double r1, double r2, double d);
 
 }  // namespace crushdem::experiment
