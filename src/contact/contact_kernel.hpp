@@ -331,6 +331,23 @@ class KernelFor final : public ContactKernel {
     }
     return 0.5 * overlap * sum;
   }
+  double overlap_at_force(double force, double radius_i, double radius_j, double mass_i,
+                          double mass_j) const override {
+    // Bisection on the law's elastic normal force, monotone in the overlap.
+    auto at = [&](double s) {
+      return law_.normal(ContactState{s, 0.0, radius_i, radius_j, mass_i, mass_j}).normal_force;
+    };
+    double hi = 1e-9 * std::min(radius_i, radius_j);
+    while (at(hi) < force && hi < 1e3 * std::min(radius_i, radius_j)) {
+      hi *= 2;
+    }
+    double lo = 0;
+    for (int k = 0; k < 80 && hi - lo > 1e-15 * hi; ++k) {
+      const double mid = 0.5 * (lo + hi);
+      (at(mid) < force ? lo : hi) = mid;
+    }
+    return 0.5 * (lo + hi);
+  }
   [[nodiscard]] double max_stiffness(double radius, double mass) const override {
     return law_.max_stiffness(radius, mass);
   }

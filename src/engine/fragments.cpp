@@ -44,6 +44,16 @@ state::ParticleHandle handle_of_key(std::uint64_t key) {
 
 }  // namespace
 
+double Simulation::push_cap_overlap(double push_force, const FragmentPolicy& policy, std::uint32_t i,
+                                    std::uint32_t j) const {
+  const double cap = policy.push_force_factor * push_force;
+  if (!(cap > 0)) {
+    return -1;  // no push: the offset only follows the fragments apart
+  }
+  const auto& p = particles_;
+  return kernel_->overlap_at_force(cap, p.radius[i], p.radius[j], p.mass[i], p.mass[j]);
+}
+
 void Simulation::check_fragments(std::span<const SphereBreak> spheres,
                                  std::span<const ClumpBreak> clumps) const {
   auto fault = [&](std::uint64_t id, const char* kind, const Vec3& x, const std::string& why) {
@@ -112,13 +122,14 @@ BreakReport Simulation::apply_breaks(std::span<const SphereBreak> spheres,
   struct Pending {
     std::array<state::ClumpInit, 2> fragments;
     Vec3 force, torque;
+    double push_force;
   };
   std::vector<Pending> pending;
   for (const std::size_t k : order) {
     const auto& b = clumps[k];
     const std::uint32_t c = b.clump;
     Pending p{b.fragments, 0.5 * Vec3{clumps_.fx[c], clumps_.fy[c], clumps_.fz[c]},
-              0.5 * Vec3{clumps_.tx[c], clumps_.ty[c], clumps_.tz[c]}};
+              0.5 * Vec3{clumps_.tx[c], clumps_.ty[c], clumps_.tz[c]}, b.push_force};
     for (auto& f : p.fragments) {
       f.parent = clumps_.id[c];
       f.splits = static_cast<std::uint16_t>(clumps_.splits[c] + 1);
@@ -160,7 +171,8 @@ BreakReport Simulation::apply_breaks(std::span<const SphereBreak> spheres,
             report.max_overlap_ratio, overlap / std::min(particles_.radius[i], particles_.radius[j]));
         if (policy.overlap == FragmentOverlap::gradual) {
           releases_.push_back({particles_.handle[i].key(), particles_.handle[j].key(), overlap,
-                               overlap, step_, policy.release_steps});
+                               overlap, step_, policy.release_steps,
+                               push_cap_overlap(p.push_force, policy, i, j)});
         }
       }
     }
@@ -266,7 +278,8 @@ void Simulation::split_spheres_in_place(std::span<const SphereBreak> breaks, con
         const double d = norm(Vec3{p.x[*o] - p.x[slot], p.y[*o] - p.y[slot], p.z[*o] - p.z[slot]});
         const double excess = p.radius[slot] + p.radius[*o] - d - std::max(in.effective, 0.0);
         if (excess > 0) {
-          add_release({h.key(), in.other, excess, excess, step_, policy.release_steps});
+          add_release({h.key(), in.other, excess, excess, step_, policy.release_steps,
+                       push_cap_overlap(b.push_force, policy, slot, *o)});
         }
       }
     }
@@ -288,7 +301,8 @@ void Simulation::split_spheres_in_place(std::span<const SphereBreak> breaks, con
       report.overlap_energy += kernel_->normal_energy(overlap, p.radius[s], p.radius[n], p.mass[s], p.mass[n]);
       report.max_overlap_ratio = std::max(report.max_overlap_ratio, overlap / std::min(p.radius[s], p.radius[n]));
       if (policy.overlap == FragmentOverlap::gradual) {
-        add_release({h0.key(), h1.key(), overlap, overlap, step_, policy.release_steps});
+        add_release({h0.key(), h1.key(), overlap, overlap, step_, policy.release_steps,
+                     push_cap_overlap(b.push_force, policy, s, n)});
       }
     }
     ++report.breaks;
@@ -411,9 +425,10 @@ void Simulation::split_spheres_in_place(std::span<const SphereBreak> breaks, con
 void Simulation::update_releases() {
   // The offset of each fragment pair being released, for the force evaluation
   // of step step_ + 1 (contact_store.hpp, PairRelease): the least of its last
-  // value, the pair's overlap now, and the forced schedule. A record ends when
-  // the offset reaches zero (the fragments separated, or the schedule is
-  // over), one of its spheres broke again, or the pair left the candidate list.
+  // value, the pair's overlap now (+ a hair), the overlap now less the push
+  // cap's, and the forced schedule, and never below zero. A record ends when
+  // the fragments no longer overlap, one of its spheres broke again, or the
+  // pair left the candidate list.
   auto& pc = pairs_;
   auto& p = particles_;
   if (pc.rest_overlap.size() == pc.size()) {
@@ -454,13 +469,18 @@ void Simulation::update_releases() {
     // Just beyond the overlap now (by 1e-9 of the smaller radius), so a pair
     // that is being followed apart is not a contact at zero force.
     double offset = std::min(r.offset, now + 1e-9 * std::min(p.radius[*a], p.radius[*b]));
+    if (r.cap_overlap >= 0) {
+      offset = std::min(offset, now - r.cap_overlap);  // push with at most the capped force
+    }
     if (r.steps > 0) {
       const std::uint64_t age = step_ + 1 - r.birth_step;
       offset = std::min(offset, r.birth_overlap * (1.0 - static_cast<double>(age) / static_cast<double>(r.steps)));
     }
-    if (offset <= 0) {
-      continue;
-    }
+    // The record lives until the fragments separate (or one breaks again, or
+    // the pair leaves the list): while it does, the pair is a fragment pair
+    // making room (experiment/crushing.cpp leaves its force out of the
+    // breakage stress), whatever its offset.
+    offset = std::max(offset, 0.0);
     r.offset = offset;
     pc.rest_overlap[k] = offset;
     rest_indices_.push_back(k);

@@ -41,6 +41,18 @@ CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSetti
     });
   }
   const auto stresses = particle_stress(contacts, sim);
+  // Each body's largest contact force [N]: the push cap of its fragments.
+  const state::BodyIndex index = state::body_index(p, sim.clumps());
+  std::vector<double> largest(index.bodies, 0.0);
+  for (const auto& c : contacts) {
+    const double f = norm(c.force);
+    auto& a = largest[index.body_of_element[c.i]];
+    a = std::max(a, f);
+    if (c.kind == ContactKind::pair) {
+      auto& b = largest[index.body_of_element[c.j]];
+      b = std::max(b, f);
+    }
+  }
   const auto& cl = sim.clumps();
 
   // The bodies in body_index order: free spheres by slot, then clumps.
@@ -92,7 +104,7 @@ CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSetti
     const Vec3& minor = stresses[b.body].principal.directions[2];
     if (b.clump) {
       const auto split = breakage::split_clump(cl.shapes, breakage::clump_parent(cl, b.slot), minor);
-      clumps.push_back({b.slot, split.fragments});
+      clumps.push_back({b.slot, split.fragments, largest[b.body]});
     } else {
       const std::uint32_t i = b.slot;
       breakage::SphereParent parent;
@@ -101,7 +113,7 @@ CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSetti
       parent.angular_velocity = {p.wx[i], p.wy[i], p.wz[i]};
       parent.radius = p.radius[i];
       parent.density = p.mass[i] / (4.0 / 3.0 * std::numbers::pi * p.radius[i] * p.radius[i] * p.radius[i]);
-      spheres.push_back({i, breakage::split_sphere(parent, minor).fragments});
+      spheres.push_back({i, breakage::split_sphere(parent, minor).fragments, largest[b.body]});
     }
   }
   out.report = sim.apply_breaks(spheres, clumps, settings.policy);

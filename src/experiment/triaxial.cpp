@@ -130,6 +130,12 @@ engine::SimulationSettings cell_simulation(const io::RunConfig& config, double f
   c.platen_max_speed = t.platen_max_speed;
   c.platen_relaxation = t.platen_relaxation;
   s.cell = c;
+  if (config.breakage && s.neighbour_skin == 0) {
+    // The engine's default skin is a quarter of the smallest particle it is
+    // given; a restart of a crushing run is given fragments, so the skin is
+    // fixed from the config's sample instead (the same for both).
+    s.neighbour_skin = 0.25 * t.d_min;
+  }
   return s;
 }
 
@@ -278,6 +284,22 @@ class StageRunner {
         const auto d = diagnostics_->measure(sim_);
         s.unbalanced_force_ratio = d.unbalanced_force_ratio;
         done = d.unbalanced_force_ratio < t_.unbalanced_force_ratio;
+        if (done && crushing_at_equilibrium()) {
+          // The quasi-static protocol (McDowell & de Bono): bodies are checked
+          // only in equilibrium; if any broke, the stage goes on to the next
+          // equilibrium and is checked again.
+          const CrushCheck check = check_crushing(sim_, *config_.breakage);
+          *overlap_energy_ += check.report.overlap_energy;
+          done = check.breaks == 0;
+          if (log_ != nullptr && check.breaks > 0) {
+            *log_ << fmt::format("  {} in equilibrium after {} steps: {} of {} checked bodies broke "
+                                 "(largest q / strength {:.3g}); {} particles, on to the next "
+                                 "equilibrium\n",
+                                 label, steps, check.breaks, check.checked, check.max_stress_ratio,
+                                 body_count(sim_));
+            log_->flush();
+          }
+        }
       }
       s.converged = done;
       if (done || steps >= t_.max_steps) {
@@ -352,8 +374,13 @@ class StageRunner {
   // Runs `steps` steps, checking for breaks at every multiple of the
   // breakage check interval (absolute step counts, so a restart checks at the
   // same steps); returns the number of breaks.
+  [[nodiscard]] bool crushing_at_equilibrium() const {
+    return overlap_energy_ != nullptr && config_.breakage &&
+           config_.breakage->check == breakage::CheckSchedule::equilibrium;
+  }
   std::size_t advance(std::uint64_t steps) {
-    if (overlap_energy_ == nullptr || !config_.breakage) {
+    if (overlap_energy_ == nullptr || !config_.breakage ||
+        config_.breakage->check != breakage::CheckSchedule::interval) {
       sim_.run(steps);
       return 0;
     }

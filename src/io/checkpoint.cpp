@@ -322,6 +322,7 @@ void write_checkpoint(const std::filesystem::path& path, const Checkpoint& c) {
     w.f64(rel.birth_overlap);
     w.u64(rel.birth_step);
     w.u32(rel.steps);
+    w.f64(rel.cap_overlap);
   }
 
   w.u64(c.attachments.size());
@@ -519,7 +520,7 @@ Checkpoint read_checkpoint(const std::filesystem::path& path) {
     c.cell = std::move(cell);
   }
 
-  c.releases.resize(r.count(44));
+  c.releases.resize(r.count(52));
   for (auto& rel : c.releases) {
     rel.key_a = r.u64();
     rel.key_b = r.u64();
@@ -527,6 +528,7 @@ Checkpoint read_checkpoint(const std::filesystem::path& path) {
     rel.birth_overlap = r.f64();
     rel.birth_step = r.u64();
     rel.steps = r.u32();
+    rel.cap_overlap = r.f64();
   }
 
   const std::uint64_t na = r.count(16);

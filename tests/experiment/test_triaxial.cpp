@@ -372,3 +372,74 @@ TEST(Triaxial, RefusesACheckpointOfOtherPhysics) {
 }
 
 }  // namespace
+
+namespace {
+
+// Crushing in the cell (issue 6): weak spheres (q0 = 0.6 MPa at 2 mm) so that
+// they break in stages of 0.2 and 0.4 MPa. The loop, the crushing columns and
+// PSD files, mass conservation, and a restart from the end of stage 1 that
+// continues identically through the breaks.
+std::string crushing_config() {
+  std::string text = config("start_stress = 1e5\nend_stress = 4e5\nstages = 2\n");
+  const std::string seed = "seed = 3\n";
+  text.replace(text.find(seed), seed.size(), seed + "density_scaling = true\n");
+  // The membrane holds a steady ~1.2 % radial offset around fragments (a known
+  // servo weakness, docs/membrane.md): 2 % is the equilibrium tolerance here.
+  const std::string servo = "servo_error = 0.01";
+  text.replace(text.find(servo), servo.size(), "servo_error = 0.02");
+  const std::string cap = "max_steps = 400000";
+  text.replace(text.find(cap), cap.size(), "max_steps = 60000");
+  return text + "[breakage]\nq0 = 0.6e6\nd_ref = 0.002\nseed = 5\n";
+}
+
+TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
+  const fs::path dir = fresh("crushing");
+  const std::string text = crushing_config();
+  fs::create_directories(dir / "whole");
+  const auto whole = run(dir / "whole", text);
+  const States s = read_states(dir / "whole/out/states.csv");
+  ASSERT_EQ(s.rows.size(), 3U);
+  EXPECT_EQ(s.at(0, "breaks"), 0.0);  // no crushing in the preparation and stage 0
+  const double breaks = s.at(2, "breaks");
+  EXPECT_GT(breaks, 0.0);
+  EXPECT_GE(breaks, s.at(1, "breaks"));
+  EXPECT_EQ(s.at(2, "particles"), 110.0 + breaks);
+  EXPECT_LT(s.at(2, "d_min"), 2e-3 * 0.8);
+  EXPECT_EQ(s.at(2, "d_max"), 2e-3);
+  for (std::size_t row = 0; row < 3; ++row) {
+    EXPECT_EQ(s.at(row, "v_solid"), s.at(0, "v_solid"));  // fragments keep the mass
+    if (row < 2) {  // stage 2 may still be breaking at the 60,000-step cap
+      EXPECT_EQ(s.at(row, "converged"), 1.0) << row;
+    }
+    EXPECT_GE(s.at(row, "v_sm_star"), 0.0);
+    EXPECT_LE(s.at(row, "v_sm_star"), 1.0);
+    EXPECT_LT(s.at(row, "v_overlap_star"), 0.05);
+  }
+  EXPECT_GT(s.at(2, "overlap_energy"), 0.0);
+  // The PSD of the last stage: every body once, 100 % finer at the top.
+  std::istringstream psd(crushdem::test::read_text(dir / "whole/out/psd/stage-002.csv"));
+  std::string line;
+  std::getline(psd, line);
+  EXPECT_EQ(line, "diameter,count,percent_finer,number_larger");
+  double count = 0;
+  double finer = 0;
+  while (std::getline(psd, line)) {
+    std::istringstream r(line);
+    std::string f[4];
+    for (auto& x : f) {
+      std::getline(r, x, ',');
+    }
+    count += std::stod(f[1]);
+    finer = std::stod(f[2]);
+  }
+  EXPECT_EQ(count, s.at(2, "particles"));
+  EXPECT_NEAR(finer, 100.0, 1e-9);
+
+  fs::create_directories(dir / "from_stage_1");
+  const auto a = run(dir / "from_stage_1", text, dir / "whole/out/checkpoints/stage-001.ckpt");
+  EXPECT_EQ(a.state_hash, whole.state_hash);
+  EXPECT_EQ(a.steps, whole.steps);
+  expect_same_run(dir / "whole/out", dir / "from_stage_1/out");
+}
+
+}  // namespace

@@ -29,12 +29,28 @@ struct FragmentPolicy {
   // [steps] forced release of the offset (gradual); 0: it is released only as
   // the fragments separate (breakage.release_steps)
   std::uint32_t release_steps = 0;
+  // [-] gradual: the fragments push each other apart with at most this times
+  // the largest contact force their parent carried when it broke (the offset
+  // is cut to keep the pair's force at that cap); 0: no push
+  // (breakage.push_force_factor)
+  double push_force_factor = 1.0;
+};
+
+// When bodies are checked for breakage.
+enum class CheckSchedule {
+  // In equilibrium only (the quasi-static protocol of McDowell & de Bono's
+  // PFC runs): each time a stage reaches its equilibrium criteria; if any body
+  // broke, the stage runs on to the next equilibrium and is checked again.
+  equilibrium,
+  // Every check_interval steps, in or out of equilibrium.
+  interval,
 };
 
 struct CrushingSettings {
+  CheckSchedule check = CheckSchedule::equilibrium;  // breakage.check = "equilibrium" | "interval"
   WeibullSettings weibull;
   std::uint64_t seed = 1;              // strengths are a hash of (seed, body id) (breakage.seed)
-  std::uint64_t check_interval = 100;  // [steps] between checks, >= 1 (breakage.check_interval)
+  std::uint64_t check_interval = 100;  // [steps] between checks (check = "interval"), >= 1
   std::size_t max_breaks_per_check = 0;  // 0: every body at or over its strength breaks
   std::uint32_t min_contacts = 2;      // bodies with fewer contacts are not checked (breakage.min_contacts)
   FragmentPolicy policy;

@@ -94,6 +94,9 @@ public:
   // law's normal force (no dashpot) from 0 to overlap. radius_j = infinity for a wall.
   [[nodiscard]] virtual double normal_energy(double overlap, double radius_i, double radius_j,
                                              double mass_i, double mass_j) const = 0;
+  // The overlap at which the law's normal force (no dashpot) is `force` [m] (> 0).
+  [[nodiscard]] virtual double overlap_at_force(double force, double radius_i, double radius_j,
+                                                double mass_i, double mass_j) const = 0;
   [[nodiscard]] virtual double max_stiffness(double radius, double mass) const = 0;
   [[nodiscard]] virtual double critical_timestep(double radius, double mass, double density) const = 0;
   [[nodiscard]] virtual const ContactLawSettings& settings() const = 0;

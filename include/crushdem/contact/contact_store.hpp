@@ -68,14 +68,17 @@ struct PairContacts {
 // spheres (sub-spheres for clumps) and sets PairContacts::rest_overlap from it
 // each step. The offset never grows: each step it is the least of its last
 // value, the pair's geometric overlap now (it follows the fragments apart, so
-// they never push each other off by the birth overlap) and, if steps > 0, the
-// forced schedule birth_overlap (1 - age / steps).
+// they never push each other off by the birth overlap), if cap_overlap >= 0
+// the overlap now less cap_overlap (the pair pushes apart with at most the
+// law's force at cap_overlap) and, if steps > 0, the forced schedule
+// birth_overlap (1 - age / steps).
 struct PairRelease {
   std::uint64_t key_a = 0, key_b = 0;  // handle keys of the two spheres
   double offset = 0;                   // [m] current offset (set for the last evaluation)
   double birth_overlap = 0;            // [m] geometric overlap at birth
   std::uint64_t birth_step = 0;        // step count at the split
   std::uint32_t steps = 0;             // forced release over this many steps; 0: none
+  double cap_overlap = -1;             // [m] overlap of the push-force cap; < 0: no cap
 };
 
 // The walls as the kernel sees them.

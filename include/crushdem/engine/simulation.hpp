@@ -101,10 +101,12 @@ using breakage::FragmentPolicy;
 struct SphereBreak {
   std::uint32_t slot = 0;
   std::array<state::SphereInit, 2> fragments;
+  double push_force = 0;  // [N] the parent's largest contact force (gradual policy's push cap)
 };
 struct ClumpBreak {
   std::uint32_t clump = 0;
   std::array<state::ClumpInit, 2> fragments;
+  double push_force = 0;  // [N]
 };
 
 struct BreakReport {
@@ -227,6 +229,9 @@ private:
   void split_spheres_in_place(std::span<const SphereBreak> breaks, const FragmentPolicy& policy,
                               BreakReport& report);
   void update_releases();
+  // The overlap at which the pair (i, j) carries the policy's push cap, or -1 (none).
+  [[nodiscard]] double push_cap_overlap(double push_force, const FragmentPolicy& policy, std::uint32_t i,
+                                        std::uint32_t j) const;
   void membrane_forces();
   // Squared displacement of slot i since the last neighbour rebuild [m^2].
   [[nodiscard]] double squared_displacement(std::size_t i) const {
