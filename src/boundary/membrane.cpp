@@ -545,6 +545,23 @@ double Membrane::particle_stress(std::span<const FacetLoad> loads) const {
 
 void Membrane::find_contacts(const Vec3& centre, double radius, MembraneContactQuery& query) const {
   query.contacts.clear();
+  collect_candidates(centre, radius, query);
+  contacts_among(centre, radius, query.candidates, query);
+}
+
+void Membrane::candidate_facets(const Vec3& centre, double radius, MembraneContactQuery& query,
+                                std::vector<std::uint32_t>& out) const {
+  collect_candidates(centre, radius, query);
+  for (const std::uint32_t t : query.candidates) {
+    const Vec3 to_centre = centre - facet_centre_[t];
+    const double reach = radius + facet_radius_[t];
+    if (dot(to_centre, to_centre) < reach * reach) {
+      out.push_back(t);
+    }
+  }
+}
+
+void Membrane::collect_candidates(const Vec3& centre, double radius, MembraneContactQuery& query) const {
   query.candidates.clear();
   const double rho = axis_distance(centre);
   if (rho + radius < inner_radius_bound_) {
@@ -597,8 +614,12 @@ void Membrane::find_contacts(const Vec3& centre, double radius, MembraneContactQ
       }
     }
   }
+}
 
-  for (std::uint32_t t : query.candidates) {
+void Membrane::contacts_among(const Vec3& centre, double radius, std::span<const std::uint32_t> facets,
+                              MembraneContactQuery& query) const {
+  query.contacts.clear();
+  for (std::uint32_t t : facets) {
     const Vec3 to_centre = centre - facet_centre_[t];
     const double reach = radius + facet_radius_[t];
     if (dot(to_centre, to_centre) >= reach * reach) {

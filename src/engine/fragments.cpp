@@ -365,9 +365,20 @@ void Simulation::split_spheres_in_place(std::span<const SphereBreak> breaks, con
       w.touching.push_back(0);
     }
     // Membrane candidates (ascending slots: n goes last).
-    if (membrane_ && membrane_candidates_valid_ &&
-        std::binary_search(membrane_candidates_.begin(), membrane_candidates_.end(), s)) {
-      membrane_candidates_.push_back(n);
+    if (membrane_ && membrane_candidates_valid_) {
+      const auto it = std::lower_bound(membrane_candidates_.begin(), membrane_candidates_.end(), s);
+      if (it != membrane_candidates_.end() && *it == s) {
+        // The parent's facets cover its fragments (they lie inside it).
+        const auto k = static_cast<std::size_t>(it - membrane_candidates_.begin());
+        const std::uint32_t facet_lo = membrane_facet_begin_[k];
+        const std::uint32_t facet_hi = membrane_facet_begin_[k + 1];
+        membrane_candidates_.push_back(n);
+        for (std::uint32_t q = facet_lo; q < facet_hi; ++q) {
+          const std::uint32_t facet = membrane_facets_[q];
+          membrane_facets_.push_back(facet);
+        }
+        membrane_facet_begin_.push_back(static_cast<std::uint32_t>(membrane_facets_.size()));
+      }
     }
   }
   if (!incremental) {

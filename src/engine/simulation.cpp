@@ -729,13 +729,21 @@ void Simulation::membrane_forces() {
   // cannot close a gap of 2 skins, so the contacts found are exactly those of a
   // search over all spheres (the trajectory does not depend on the list).
   const double skin = settings_.neighbour_skin;
+  // With each candidate its facets: those whose bounding sphere is within the
+  // same 2 skins (a facet's points move at most skin/2 before the list is
+  // rebuilt), so each step tests a handful of facets per sphere; the contacts
+  // are exactly find_contacts' (Membrane::contacts_among).
   if (!membrane_candidates_valid_ || membrane_travel_ > 0.5 * skin) {
     membrane_candidates_.clear();
+    membrane_facet_begin_.assign(1, 0);
+    membrane_facets_.clear();
     boundary::MembraneContactQuery query;
     for (std::size_t i = 0; i < p.size(); ++i) {
-      m.find_contacts({p.x[i], p.y[i], p.z[i]}, p.radius[i] + 2 * skin, query);
-      if (!query.contacts.empty()) {
+      const std::size_t before = membrane_facets_.size();
+      m.candidate_facets({p.x[i], p.y[i], p.z[i]}, p.radius[i] + 2 * skin, query, membrane_facets_);
+      if (membrane_facets_.size() > before) {
         membrane_candidates_.push_back(static_cast<std::uint32_t>(i));
+        membrane_facet_begin_.push_back(static_cast<std::uint32_t>(membrane_facets_.size()));
       }
     }
     membrane_candidates_valid_ = true;
@@ -752,7 +760,10 @@ void Simulation::membrane_forces() {
     for (std::int64_t k = 0; k < n; ++k) {
       const std::uint32_t i = candidates[k];
       const Vec3 centre{p.x[i], p.y[i], p.z[i]};
-      m.find_contacts(centre, p.radius[i], query);
+      const auto first = static_cast<std::size_t>(membrane_facet_begin_[static_cast<std::size_t>(k)]);
+      const auto last = static_cast<std::size_t>(membrane_facet_begin_[static_cast<std::size_t>(k) + 1]);
+      m.contacts_among(centre, p.radius[i],
+                       std::span<const std::uint32_t>(membrane_facets_.data() + first, last - first), query);
       for (const auto& c : query.contacts) {
         const Vec3 v_sphere{p.vx[i], p.vy[i], p.vz[i]};
         const Vec3 v_surface = m.point_velocity(c.triangle, c.weights);

@@ -211,6 +211,16 @@ class Membrane {
   // Facets that a sphere overlaps (duplicates on shared edges/vertices removed),
   // into query.contacts, in ascending facet order.
   void find_contacts(const Vec3& centre, double radius, MembraneContactQuery& query) const;
+  // The two halves of find_contacts, for a Verlet list of facets per sphere:
+  // candidate_facets appends to `out` every facet whose bounding sphere is
+  // within `radius` of the centre (a superset of those the sphere overlaps);
+  // contacts_among finds the contacts among the given facets only, with the
+  // same results and order as find_contacts when they include every facet
+  // the sphere overlaps.
+  void candidate_facets(const Vec3& centre, double radius, MembraneContactQuery& query,
+                        std::vector<std::uint32_t>& out) const;
+  void contacts_among(const Vec3& centre, double radius, std::span<const std::uint32_t> facets,
+                      MembraneContactQuery& query) const;
   // Velocity [m/s] of the membrane point at barycentric weights w on facet t.
   [[nodiscard]] Vec3 point_velocity(std::uint32_t t, const std::array<double, 3>& w) const;
   // Every sphere (centres given as SoA [m]) whose centre is outside the cell, ascending.
@@ -264,6 +274,7 @@ class Membrane {
   std::vector<std::uint32_t> bin_offsets_;
   std::vector<std::uint32_t> bin_triangles_;
   std::vector<double> bin_min_radius_;  // [m] lower bound on the axis distance of its facets
+  void collect_candidates(const Vec3& centre, double radius, MembraneContactQuery& query) const;
   double inner_radius_bound_ = 0;       // [m] min of bin_min_radius_: nearer spheres are inside
   std::vector<double> row_min_radius_;  // [m] the same per row of bins (z band)
   double lookup_z_lo_ = 0;              // [m] bottom of the bin grid (z_lo at the rebuild)

@@ -266,6 +266,8 @@ private:
   std::vector<boundary::FacetLoad> membrane_loads_;
   std::vector<std::vector<boundary::FacetLoad>> membrane_loads_per_thread_;
   std::vector<std::uint32_t> membrane_candidates_;  // slots within the skin of the membrane
+  std::vector<std::uint32_t> membrane_facet_begin_;  // CSR: candidate k's facets ...
+  std::vector<std::uint32_t> membrane_facets_;       // ... membrane_facets_[begin[k], begin[k+1])
   bool membrane_candidates_valid_ = false;
   double membrane_travel_ = 0;  // [m] bound on any node's travel since the candidates were built
   CellState cell_state_;
