@@ -579,8 +579,9 @@ DriverState read_driver_state(const std::map<std::string, std::string>& a,
     }
   }
   const std::size_t done = d.leg == 0 ? 0 : d.leg - 1;  // stages recorded before leg `leg`
-  if (d.leg > legs || d.records.size() != done || d.particle_series.size() != done ||
-      d.membrane_series.size() != done || restored != (d.leg >= 1)) {
+  // (With output.snapshot_stages not every stage has a snapshot.)
+  if (d.leg > legs || d.records.size() != done || d.particle_series.size() > done ||
+      d.membrane_series.size() != d.particle_series.size() || restored != (d.leg >= 1)) {
     not_triaxial(source,
                  fmt::format("leg {} of {} with {} recorded stages: not this config's protocol",
                              d.leg, legs, d.records.size()));

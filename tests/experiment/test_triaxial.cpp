@@ -389,6 +389,10 @@ std::string crushing_config() {
   text.replace(text.find(servo), servo.size(), "servo_error = 0.02");
   const std::string cap = "max_steps = 400000";
   text.replace(text.find(cap), cap.size(), "max_steps = 60000");
+  // Stage 1 without a snapshot: its checkpoint has fewer snapshots than stages
+  // (a resume refused that before).
+  const std::string output = "progress_interval = 0\n";
+  text.replace(text.find(output), output.size(), output + "snapshot_stages = [0]\n");
   return text + "[breakage]\nq0 = 0.6e6\nd_ref = 0.002\nseed = 5\n";
 }
 
