@@ -108,7 +108,7 @@ except ImportError:  # Python < 3.11
 
 REQUIRED_COLUMNS = ["stage", "p", "e", "particles", "breaks", "wall_s", "d_min", "v_sm_star",
                     "v_z5_star", "fractal_d", "fractal_r2", "fractal_decades"]
-OPTIONAL_COLUMNS = ["v_solid", "target_stress", "converged"]
+OPTIONAL_COLUMNS = ["v_solid", "target_stress", "converged", "v_overlap_star"]
 NULLABLE_COLUMNS = {"v_sm_star", "v_z5_star", "fractal_d", "fractal_r2", "fractal_decades",
                     "v_solid", "target_stress"}
 PSD_COLUMNS = ["diameter", "count", "percent_finer", "number_larger"]
@@ -131,7 +131,7 @@ JSON_KEYS = ["ncl_slope", "compression_law_slope", "ncl_points", "ncl_r2", "ncl_
              "evsm_r2", "evsm_points", "evz5_slope", "evz5_r2", "evz5_points",
              "particles_start", "particles_end", "breaks", "d_min_end", "d_max_end",
              "size_span", "wall_s", "stages", "p_start", "p_end", "e_start", "e_end",
-             "unconverged_stages", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
+             "v_overlap_star_end", "e_end_union", "unconverged_stages", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
 
 
 class RunDirError(Exception):
@@ -411,6 +411,15 @@ def analyse(run_dir):
     r["stages"] = len(stage)
     r["p_start"], r["p_end"] = float(p[0]), float(p[last])
     r["e_start"], r["e_end"] = float(e[0]), float(e[last])
+    # Fragments still overlapping (states.csv v_overlap_star, docs/breakage.md): the voids ratio
+    # with V_S less the double-counted lens volume, (1 + e) / (1 - v) - 1.
+    if "v_overlap_star" in states:
+        v = float(states["v_overlap_star"][last])
+        r["v_overlap_star_end"] = v
+        r["e_end_union"] = (1 + r["e_end"]) / (1 - v) - 1 if v < 1 else math.nan
+    else:
+        r["v_overlap_star_end"] = math.nan
+        r["e_end_union"] = math.nan
     unconverged = states["converged"] < 0.5 if "converged" in states else np.zeros(len(stage), bool)
     r["unconverged_stages"] = [int(s) for s in stage[unconverged]]
     if unconverged.any():
