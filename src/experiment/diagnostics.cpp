@@ -189,14 +189,18 @@ void write_particle_vtu(const std::filesystem::path& path, const engine::Simulat
   io::VtuArray body{"body", 1, {}, std::vector<std::int64_t>(n, -1)};
   io::VtuArray diameter{"d_e", 1, std::vector<double>(n), {}};
   io::VtuArray orientation{"orientation", 4, std::vector<double>(4 * n), {}};
+  // Lineage (breakage): splits since the original particle (the body's for a sub-sphere).
+  io::VtuArray splits{"splits", 1, {}, std::vector<std::int64_t>(n, 0)};
   for (std::size_t i = 0; i < n; ++i) {
     const auto c = p.clump[i];
     if (c == state::ParticleStore::no_clump) {
+      splits.int64[i] = p.splits[i];
       diameter.float64[i] = 2 * p.radius[i];
       orientation.float64[4 * i] = 1;
       continue;
     }
     body.int64[i] = static_cast<std::int64_t>(clumps.id[c]);
+    splits.int64[i] = clumps.splits[c];
     diameter.float64[i] = clumps.diameter[c];
     orientation.float64[4 * i] = clumps.qw[c];
     orientation.float64[4 * i + 1] = clumps.qx[c];
@@ -213,10 +217,10 @@ void write_particle_vtu(const std::filesystem::path& path, const engine::Simulat
     id.int64[i] = static_cast<std::int64_t>(p.handle[i].key());
   }
   if (clumps.empty()) {
-    io::write_vertex_vtu(path, p.x, p.y, p.z, {radius, velocity, angular, id, coord});
+    io::write_vertex_vtu(path, p.x, p.y, p.z, {radius, velocity, angular, id, coord, splits});
   } else {
     io::write_vertex_vtu(path, p.x, p.y, p.z,
-                         {radius, velocity, angular, id, coord, body, diameter, orientation});
+                         {radius, velocity, angular, id, coord, body, diameter, orientation, splits});
   }
 }
 

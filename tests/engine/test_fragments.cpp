@@ -12,11 +12,13 @@
 #include <numbers>
 #include <random>
 #include <set>
+#include <string>
 #include <utility>
 #include <vector>
 
 #include "crushdem/breakage/splitting.hpp"
 #include "crushdem/contact/broad_phase.hpp"
+#include "crushdem/core/error.hpp"
 #include "crushdem/engine/simulation.hpp"
 
 namespace {
@@ -272,4 +274,27 @@ TEST(Fragments, GrandchildrenAreNotPushedOffTheirUncle) {
   EXPECT_LT(max_speed(sim.particles()), 1e-9);
 }
 
+// A fragment that is not finite is refused before anything changes, with a
+// message naming the parent.
+TEST(Fragments, NonFiniteFragmentIsARuntimeFaultAndChangesNothing) {
+  ParticleStore p;
+  p.add(sphere({0, 0, 0}, 1e-3));
+  p.add(sphere({3e-3, 0, 0}, 1e-3));
+  Simulation sim(free_space(), std::move(p));
+  sim.run(5);
+  auto bad = break_of(sim, 1, {1, 0, 0});
+  bad.fragments[1].x = std::nan("");
+  const auto key = sim.particles().handle[1].key();
+  try {
+    sim.apply_breaks(std::vector{break_of(sim, 0, {0, 1, 0}), bad}, {}, FragmentPolicy{});
+    FAIL() << "no fault";
+  } catch (const crushdem::RuntimeFault& e) {
+    EXPECT_NE(std::string(e.what()).find("sphere id " + std::to_string(key)), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not finite"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(sim.particles().size(), 2u);
+  EXPECT_EQ(sim.particles().splits[0], 0);
+}
+
 }  // namespace
+
