@@ -180,6 +180,50 @@ PackingMeasures measure_packing(const engine::Simulation& sim) {
   return m;
 }
 
+double elastic_energy(const engine::Simulation& sim) {
+  const auto& p = sim.particles();
+  const auto& k = sim.kernel();
+  const auto& pairs = sim.pair_contacts();
+  double e = 0;
+  for (std::size_t q = 0; q < pairs.size(); ++q) {
+    if (!pairs.touching(q)) {
+      continue;
+    }
+    const std::uint32_t a = pairs.i[q];
+    const std::uint32_t b = pairs.j[q];
+    const double d = norm(Vec3{p.x[b] - p.x[a], p.y[b] - p.y[a], p.z[b] - p.z[a]});
+    const double rest = pairs.rest_overlap.empty() ? 0.0 : pairs.rest_overlap[q];
+    const double overlap = p.radius[a] + p.radius[b] - d - rest;
+    if (overlap > 0) {
+      e += k.normal_energy(overlap, p.radius[a], p.radius[b], p.mass[a], p.mass[b]);
+    }
+  }
+  auto from_force = [&](double force, std::uint32_t s) {
+    if (!(force > 0)) {
+      return 0.0;
+    }
+    const double overlap = k.overlap_at_force(force, p.radius[s], HUGE_VAL, p.mass[s], HUGE_VAL);
+    return k.normal_energy(overlap, p.radius[s], HUGE_VAL, p.mass[s], HUGE_VAL);
+  };
+  const auto& w = sim.wall_contacts();
+  for (std::size_t q = 0; q < w.size(); ++q) {
+    if (w.touching[q] != 0) {
+      const Vec3 n = w.walls[w.wall[q]].normal;
+      e += from_force(-dot(Vec3{w.fx[q], w.fy[q], w.fz[q]}, n), w.slot[q]);
+    }
+  }
+  if (sim.membrane() != nullptr) {
+    // The loads do not name their sphere: the membrane's contacts are
+    // re-found from the contact-force list (one per load, same order).
+    for (const auto& c : contact_forces(sim)) {
+      if (c.kind == ContactKind::membrane) {
+        e += from_force(norm(c.force), c.i);
+      }
+    }
+  }
+  return e;
+}
+
 bool forced_releases(const engine::Simulation& sim) {
   for (const auto& r : sim.releases()) {
     if (r.steps > 0 && sim.step_count() < r.birth_step + r.steps) {

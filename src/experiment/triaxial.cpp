@@ -201,22 +201,24 @@ struct StageState {
   double fractal_d = 0, fractal_r2 = 0, fractal_decades = 0;
   double overlap_energy = 0;  // [J] cumulative elastic energy of the fragments' birth overlaps
   double v_overlap_star = 0;  // lens volume of fragment pairs still overlapping / V_S
+  double elastic_energy = 0;  // [J] in the contacts' normal springs
 };
 
 const char* states_header =
     "stage,sigma_axial,sigma_radial,p,q,v_total,v_solid,e,n,particles,coordination,"
     "unbalanced_force_ratio,inertial_number,steps,wall_s,target_stress,time,kinetic_energy,"
     "membrane_contacts,converged,breaks,d_min,v_sm_star,v_z5_star,fractal_d,fractal_r2,fractal_decades,"
-    "d_max,overlap_energy,v_overlap_star\n";
+    "d_max,overlap_energy,v_overlap_star,elastic_energy,kinetic_elastic_ratio\n";
 
 std::string states_row(const StageState& s) {
   return fmt::format(
       "{},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{},{:.6f},{:.6e},{:.6e},{},{:.3f},"
-      "{:.9e},{:.9e},{:.6e},{},{},{},{:.9e},{:.9e},{:.9e},{:.6f},{:.6f},{:.6f},{:.9e},{:.6e},{:.6e}\n",
+      "{:.9e},{:.9e},{:.6e},{},{},{},{:.9e},{:.9e},{:.9e},{:.6f},{:.6f},{:.6f},{:.9e},{:.6e},{:.6e},{:.6e},{:.6e}\n",
       s.stage, s.sigma_axial, s.sigma_radial, s.p, s.q, s.v_total, s.v_solid, s.e, s.n, s.particles,
       s.coordination, s.unbalanced_force_ratio, s.inertial_number, s.steps, s.wall_s, s.target, s.time,
       s.kinetic_energy, s.membrane_contacts, s.converged ? 1 : 0, s.breaks, s.d_min, s.v_sm_star,
-      s.v_z5_star, s.fractal_d, s.fractal_r2, s.fractal_decades, s.d_max, s.overlap_energy, s.v_overlap_star);
+      s.v_z5_star, s.fractal_d, s.fractal_r2, s.fractal_decades, s.d_max, s.overlap_energy, s.v_overlap_star,
+      s.elastic_energy, s.elastic_energy > 0 ? s.kinetic_energy / s.elastic_energy : 0.0);
 }
 
 // Where a stage (or the preparation) stands between two equilibrium checks:
@@ -355,6 +357,7 @@ class StageRunner {
     s.wall_s = seconds_since(start);
     s.time = sim_.time();
     s.kinetic_energy = sim_.kinetic_energy();
+    s.elastic_energy = elastic_energy(sim_);
     s.membrane_contacts = c.membrane_contacts;
     if (log_ != nullptr) {
       *log_ << fmt::format("{} {:.4g} MPa: e = {:.4f}, axial {:.4g} radial {:.4g} MPa, Z = {:.2f}, "
@@ -462,7 +465,7 @@ void for_each_record_number(State& s, F&& f) {
                   &s.e, &s.n, &s.coordination, &s.unbalanced_force_ratio, &s.inertial_number,
                   &s.time, &s.kinetic_energy, &s.d_min, &s.d_max, &s.v_sm_star, &s.v_z5_star,
                   &s.fractal_d, &s.fractal_r2, &s.fractal_decades, &s.overlap_energy,
-                  &s.v_overlap_star}) {
+                  &s.v_overlap_star, &s.elastic_energy}) {
     f(*v);
   }
 }

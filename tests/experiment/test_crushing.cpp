@@ -223,3 +223,13 @@ TEST(Crushing, LensVolumeClosedForms) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(Crushing, ElasticEnergyOfTwoWallSprings) {
+  // Two linear wall contacts at overlap `squeeze`: 2 x k delta^2 / 2.
+  Simulation sim = squeezed_sphere();
+  EXPECT_NEAR(crushdem::experiment::elastic_energy(sim), kn * squeeze * squeeze, 1e-9 * kn * squeeze * squeeze);
+}
+
+}  // namespace

@@ -414,6 +414,8 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
     EXPECT_EQ(s.at(row, "v_solid"), s.at(0, "v_solid"));  // fragments keep the mass
     if (row < 2) {  // stage 2 may still be breaking at the 60,000-step cap
       EXPECT_EQ(s.at(row, "converged"), 1.0) << row;
+      EXPECT_GT(s.at(row, "elastic_energy"), 0.0);
+      EXPECT_LT(s.at(row, "kinetic_elastic_ratio"), 1e-2) << row;  // quasi-static
     }
     EXPECT_GE(s.at(row, "v_sm_star"), 0.0);
     EXPECT_LE(s.at(row, "v_sm_star"), 1.0);

@@ -50,6 +50,12 @@ struct PackingMeasures {
 };
 [[nodiscard]] PackingMeasures measure_packing(const engine::Simulation& sim);
 
+// The elastic energy stored in the normal springs of every touching contact
+// [J]: pairs (their overlap beyond any release offset), walls and membrane
+// (from the force, through the law's inverse). Tangential springs are not
+// counted. With the kinetic energy it tells whether a state is quasi-static.
+[[nodiscard]] double elastic_energy(const engine::Simulation& sim);
+
 // True while some fragment overlap is under a forced release (release_steps > 0
 // and not yet over): the fragments are still pushing their neighbours apart.
 [[nodiscard]] bool forced_releases(const engine::Simulation& sim);
