@@ -296,5 +296,93 @@ TEST(Fragments, NonFiniteFragmentIsARuntimeFaultAndChangesNothing) {
   EXPECT_EQ(sim.particles().splits[0], 0);
 }
 
+// A loaded assembly: a 3 x 3 x 3 simple cubic stack of spheres pressed
+// between six walls (every contact overlapping by delta), the centre sphere
+// broken along x. Gradual (follow + push cap at the parent's largest contact
+// force): no fragment is ejected (each stays within a radius of where it was
+// born), no original sphere's largest contact force grows beyond twice the
+// largest before the break, and the kinetic energy stays a small fraction of
+// the elastic energy. Full: the birth overlap pushes the x-neighbours with
+// tens of times the load (measured, the reason `full` is not the default).
+struct Loaded {
+  double largest_before = 0;  // [N] largest contact force before the break
+  double largest_after = 0;   // [N] largest on an original sphere in the 20,000 steps after
+  double travel = 0;          // [m] largest distance of a fragment from its birth position
+  double peak_kinetic = 0;    // [J]
+  double elastic_before = 0;  // [J]
+};
+
+Loaded loaded_break(FragmentOverlap overlap) {
+  constexpr double r = 1e-3;
+  constexpr double delta = 2e-5;  // overlap of every contact [m]
+  const double pitch = 2 * r - delta;
+  auto s = free_space(0.7);
+  s.walls = {};
+  const double lo = -pitch - r + delta;
+  const double hi = pitch + r - delta;
+  for (int axis = 0; axis < 3; ++axis) {
+    Vec3 n{};
+    (axis == 0 ? n.x : axis == 1 ? n.y : n.z) = 1;
+    s.walls.push_back({"lo", n * lo, n, {}});
+    s.walls.push_back({"hi", n * hi, -1.0 * n, {}});
+  }
+  ParticleStore p;
+  for (int i = -1; i <= 1; ++i) {
+    for (int j = -1; j <= 1; ++j) {
+      for (int k = -1; k <= 1; ++k) {
+        p.add(sphere({i * pitch, j * pitch, k * pitch}, r));
+      }
+    }
+  }
+  Simulation sim(s, std::move(p));
+  sim.run(200);
+  const std::uint32_t centre = 13;  // (0, 0, 0)
+  auto largest = [&](bool originals_only) {
+    const auto& q = sim.particles();
+    const auto& pc = sim.pair_contacts();
+    double f = 0;
+    for (std::size_t k = 0; k < pc.size(); ++k) {
+      const std::uint32_t a = pc.i[k];
+      const std::uint32_t b = pc.j[k];
+      if (originals_only && (q.splits[a] > 0 && q.splits[b] > 0)) {
+        continue;  // the fragments' own pair
+      }
+      const double d = crushdem::norm(Vec3{q.x[b] - q.x[a], q.y[b] - q.y[a], q.z[b] - q.z[a]});
+      const double rest = pc.rest_overlap.empty() ? 0.0 : pc.rest_overlap[k];
+      f = std::max(f, kn * std::max(q.radius[a] + q.radius[b] - d - rest, 0.0));
+    }
+    return f;
+  };
+  Loaded out;
+  out.largest_before = largest(false);
+  out.elastic_before = 0.5 * kn * delta * delta * (54 + 54);  // 54 sphere pairs, 54 wall contacts
+  auto b = break_of(sim, centre, {1, 0, 0});
+  b.push_force = out.largest_before;
+  const std::array<Vec3, 2> born{Vec3{b.fragments[0].x, b.fragments[0].y, b.fragments[0].z},
+                                 Vec3{b.fragments[1].x, b.fragments[1].y, b.fragments[1].z}};
+  sim.apply_breaks(std::vector{b}, {}, FragmentPolicy{overlap, 0});
+  for (int step = 0; step < 20000; ++step) {
+    sim.step();
+    out.largest_after = std::max(out.largest_after, largest(true));
+    out.peak_kinetic = std::max(out.peak_kinetic, sim.kinetic_energy());
+    const auto& q = sim.particles();
+    for (const auto& [slot, k] : {std::pair{centre, 0}, std::pair{static_cast<std::uint32_t>(27), 1}}) {
+      out.travel = std::max(out.travel, crushdem::norm(Vec3{q.x[slot], q.y[slot], q.z[slot]} - born[k]));
+    }
+  }
+  return out;
+}
+
+TEST(Fragments, GradualBreakInALoadedStackEjectsNothingAndSparesTheNeighbours) {
+  const Loaded g = loaded_break(FragmentOverlap::gradual);
+  EXPECT_GT(g.largest_before, 0.9 * kn * 2e-5);
+  EXPECT_LT(g.travel, 1e-3 * std::cbrt(0.5));  // within a fragment radius of its birth position
+  EXPECT_LT(g.largest_after, 2.0 * g.largest_before);
+  EXPECT_LT(g.peak_kinetic, 0.1 * g.elastic_before);
+  const Loaded f = loaded_break(FragmentOverlap::full);
+  EXPECT_GT(f.largest_after, 10.0 * f.largest_before);  // the birth overlap, released at once
+  EXPECT_GT(f.peak_kinetic, g.peak_kinetic);
+}
+
 }  // namespace
 
