@@ -384,5 +384,77 @@ TEST(Fragments, GradualBreakInALoadedStackEjectsNothingAndSparesTheNeighbours) {
   EXPECT_GT(f.peak_kinetic, g.peak_kinetic);
 }
 
+// Clumps: the parent body is removed and its two fragments added (same shape,
+// half the volume each), the neighbour list rebuilt once; mass and momentum
+// are kept, lineage recorded, and under the gradual policy the fragments'
+// overlapping sub-sphere pairs are released without a kick.
+TEST(Fragments, ClumpBreakKeepsMassMomentumAndLineage) {
+  using crushdem::geometry::ShapeTemplate;
+  using crushdem::geometry::SubSphere;
+  using crushdem::state::ClumpInit;
+  using crushdem::state::ClumpStore;
+  ClumpStore clumps;
+  clumps.shapes.push_back(ShapeTemplate("rod", {SubSphere{{-0.6e-3, 0, 0}, 1e-3}, SubSphere{{0.6e-3, 0, 0}, 1e-3}}));
+  ParticleStore elements;
+  ClumpInit a;
+  a.diameter = 2.5e-3;
+  a.density = density;
+  a.velocity = {0.01, 0.0, -0.02};
+  a.angular_velocity = {0, 0, 3};
+  clumps.add(a, elements);
+  ClumpInit b = a;
+  b.position = {0, 6e-3, 0};
+  b.velocity = {};
+  b.angular_velocity = {};
+  clumps.add(b, elements);
+  Simulation sim(free_space(), std::move(elements), std::move(clumps));
+  sim.run(5);
+  auto momentum_of = [&] {
+    const auto& c = sim.clumps();
+    Vec3 m;
+    double mass = 0;
+    for (std::size_t k = 0; k < c.size(); ++k) {
+      m += c.mass[k] * Vec3{c.vx[k], c.vy[k], c.vz[k]};
+      mass += c.mass[k];
+    }
+    return std::pair{m, mass};
+  };
+  const auto [mom, mass] = momentum_of();
+  const auto parent_id = sim.clumps().id[0];
+  const auto split = crushdem::breakage::split_clump(sim.clumps().shapes,
+                                                     crushdem::breakage::clump_parent(sim.clumps(), 0), {1, 0, 0});
+  const auto report = sim.apply_breaks({}, std::vector{crushdem::engine::ClumpBreak{0, split.fragments, 0.0}},
+                                       FragmentPolicy{FragmentOverlap::gradual, 0});
+  EXPECT_TRUE(report.rebuilt);
+  EXPECT_EQ(report.breaks, 1u);
+  const auto& c = sim.clumps();
+  ASSERT_EQ(c.size(), 3u);
+  ASSERT_EQ(sim.particles().size(), 6u);
+  const auto [mom_after, mass_after] = momentum_of();
+  EXPECT_NEAR(mass_after, mass, 1e-12 * mass);
+  EXPECT_NEAR(mom_after.x, mom.x, 1e-12 * mass);
+  EXPECT_NEAR(mom_after.y, mom.y, 1e-12 * mass);
+  EXPECT_NEAR(mom_after.z, mom.z, 1e-12 * mass);
+  int fragments = 0;
+  for (std::size_t k = 0; k < c.size(); ++k) {
+    if (c.parent[k] == parent_id) {
+      ++fragments;
+      EXPECT_EQ(c.splits[k], 1);
+      EXPECT_NEAR(c.diameter[k], 2.5e-3 * std::cbrt(0.5), 1e-15);
+      for (std::size_t e = c.member_begin[k]; e < c.member_begin[k + 1]; ++e) {
+        EXPECT_EQ(sim.particles().clump[c.member_slot[e]], k);
+      }
+    }
+  }
+  EXPECT_EQ(fragments, 2);
+  EXPECT_GT(report.overlap_energy, 0.0);
+  EXPECT_FALSE(sim.releases().empty());  // the fragments' overlapping sub-spheres
+  // Released, not kicked: the fragments keep the parent's rigid motion (no
+  // contact force between them), so the kinetic energy does not jump.
+  const double ke = sim.kinetic_energy();
+  sim.run(2000);
+  EXPECT_LT(sim.kinetic_energy(), 1.001 * ke);
+}
+
 }  // namespace
 
