@@ -48,7 +48,10 @@ Rules (also in docs/validation.md, "How the figures are made"):
                     size with N(L > d) >= 10 (the library's coarse end, docs/analysis.md); a
                     difference above 0.05 from fractal_d is warned about (then the C++ range
                     was not this one).
-  e vs V_sm*        through-origin least squares e = c V_sm* over the stages with breaks > 0
+  e vs V_sm*        through-origin least squares e = c V_sm* over the stages from yield on
+                    (breaks > 1 % of the initial particle count; the near-uniform states
+                    just after the first breaks are left out, as the paper leaves out the
+                    single-size states)
                     (breakage has started; before it the sample is uniform and V_sm* = 1):
                     evsm_slope = c = sum(x e) / sum(x^2), evsm_r2 = 1 - SS_res / SS_tot with
                     SS_tot about the mean of e (can be negative); stages with a NaN V_sm* are
@@ -385,8 +388,11 @@ def analyse(run_dir):
     if not finite(r["fractal_d"]):
         warn(warnings, f"{states_path}: fractal_d of the last stage is NaN")
 
-    # e against V_sm* and against the Z <= 5 fraction, after breakage starts.
-    broken = breaks > 0
+    # e against V_sm* and against the Z <= 5 fraction, from yield on (breaks > 1 % of N0): the
+    # paper leaves out "the initial states when the samples consist of a single particle size",
+    # and a state with a handful of fragments among hundreds of equal spheres is one of them
+    # (every equal sphere counts as a smallest particle, so V_sm* stays near 1).
+    broken = breaks > YIELD_BREAK_FRACTION * states["particles"][0]
     fits = {}
     for key, column, name in (("evsm", "v_sm_star", "V_sm*"), ("evz5", "v_z5_star", "V*(Z<=5)")):
         x = states[column]
@@ -732,12 +738,12 @@ def figures(r, ctx, out_dir):
     for ax, key, column, xlabel, title, symbol in panels:
         x = states[column]
         used = ctx["fits"][key]
-        before = np.isfinite(x) & np.isfinite(e) & ~(breaks > 0)
+        before = np.isfinite(x) & np.isfinite(e) & ~(breaks > YIELD_BREAK_FRACTION * states["particles"][0])
         ax.plot(x[before], e[before], "o", mfc="white", mec="0.5", ms=6, zorder=3,
                 label="before breakage (uniform sample; not fitted)")
         if used.any():
             ax.plot(x[used], e[used], "o", color="C0", ms=6, zorder=3,
-                    label="after breakage starts (fitted)")
+                    label="from yield on (fitted)")
         shown_x = x[np.isfinite(x)]
         xmax = shown_x.max() * 1.08 if shown_x.size and shown_x.max() > 0 else 1.0
         c, r2 = r[f"{key}_slope"], r[f"{key}_r2"]
