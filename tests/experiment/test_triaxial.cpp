@@ -393,7 +393,9 @@ std::string crushing_config() {
   // (a resume refused that before).
   const std::string output = "progress_interval = 0\n";
   text.replace(text.find(output), output.size(), output + "snapshot_stages = [0]\n");
-  return text + "[breakage]\nq0 = 0.6e6\nd_ref = 0.002\nseed = 5\n";
+  // A push cap of 1 (not the default 0.3): the fragments separate within the
+  // test's 60,000-step stages.
+  return text + "[breakage]\nq0 = 0.6e6\nd_ref = 0.002\nseed = 5\npush_force_factor = 1.0\n";
 }
 
 TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {

@@ -33,7 +33,7 @@ struct FragmentPolicy {
   // the largest contact force their parent carried when it broke (the offset
   // is cut to keep the pair's force at that cap); 0: no push
   // (breakage.push_force_factor)
-  double push_force_factor = 1.0;
+  double push_force_factor = 0.3;
 };
 
 // When bodies are checked for breakage.
