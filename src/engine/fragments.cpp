@@ -38,10 +38,6 @@ bool finite(const state::ClumpInit& c) {
   return c.diameter > 0;
 }
 
-state::ParticleHandle handle_of_key(std::uint64_t key) {
-  return {static_cast<std::uint32_t>(key & 0xffffffffu), static_cast<std::uint32_t>(key >> 32)};
-}
-
 }  // namespace
 
 double Simulation::push_cap_overlap(double push_force, const FragmentPolicy& policy, std::uint32_t i,
@@ -265,7 +261,7 @@ void Simulation::split_spheres_in_place(std::span<const SphereBreak> breaks, con
     for (auto it = lo; it != hi; ++it) {
       const auto& r = releases_[it->second];
       const std::uint64_t other = r.key_a == parent_key ? r.key_b : r.key_a;
-      if (const auto o = p.slot_of(handle_of_key(other))) {
+      if (const auto o = p.slot_of(state::ParticleHandle::from_key(other))) {
         const double d = norm(Vec3{p.x[*o] - p.x[s], p.y[*o] - p.y[s], p.z[*o] - p.z[s]});
         inherited.push_back({other, p.radius[s] + p.radius[*o] - d - r.offset});
       }
@@ -273,7 +269,7 @@ void Simulation::split_spheres_in_place(std::span<const SphereBreak> breaks, con
     const state::ParticleHandle h0 = p.replace(s, f[0]);
     const state::ParticleHandle h1 = p.add(f[1]);
     for (const auto& in : inherited) {
-      const auto o = p.slot_of(handle_of_key(in.other));
+      const auto o = p.slot_of(state::ParticleHandle::from_key(in.other));
       for (const auto& [slot, h] : {std::pair{s, h0}, std::pair{n, h1}}) {
         const double d = norm(Vec3{p.x[*o] - p.x[slot], p.y[*o] - p.y[slot], p.z[*o] - p.z[slot]});
         const double excess = p.radius[slot] + p.radius[*o] - d - std::max(in.effective, 0.0);
@@ -456,8 +452,8 @@ void Simulation::update_releases() {
   std::size_t kept = 0;
   for (std::size_t q = 0; q < releases_.size(); ++q) {
     auto r = releases_[q];
-    const auto a = p.slot_of(handle_of_key(r.key_a));
-    const auto b = p.slot_of(handle_of_key(r.key_b));
+    const auto a = p.slot_of(state::ParticleHandle::from_key(r.key_a));
+    const auto b = p.slot_of(state::ParticleHandle::from_key(r.key_b));
     if (!a || !b) {
       continue;
     }

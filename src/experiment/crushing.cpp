@@ -24,10 +24,8 @@ CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSetti
   // a fragment would break again at once under its sibling's push.
   std::vector<std::pair<std::uint32_t, std::uint32_t>> releasing;
   for (const auto& r : sim.releases()) {
-    const auto a = p.slot_of({static_cast<std::uint32_t>(r.key_a & 0xffffffffu),
-                              static_cast<std::uint32_t>(r.key_a >> 32)});
-    const auto b = p.slot_of({static_cast<std::uint32_t>(r.key_b & 0xffffffffu),
-                              static_cast<std::uint32_t>(r.key_b >> 32)});
+    const auto a = p.slot_of(state::ParticleHandle::from_key(r.key_a));
+    const auto b = p.slot_of(state::ParticleHandle::from_key(r.key_b));
     if (a && b) {
       releasing.emplace_back(std::min(*a, *b), std::max(*a, *b));
     }
@@ -167,10 +165,8 @@ PackingMeasures measure_packing(const engine::Simulation& sim) {
   }
   double lens = 0;
   for (const auto& r : sim.releases()) {
-    const auto a = p.slot_of({static_cast<std::uint32_t>(r.key_a & 0xffffffffu),
-                              static_cast<std::uint32_t>(r.key_a >> 32)});
-    const auto b = p.slot_of({static_cast<std::uint32_t>(r.key_b & 0xffffffffu),
-                              static_cast<std::uint32_t>(r.key_b >> 32)});
+    const auto a = p.slot_of(state::ParticleHandle::from_key(r.key_a));
+    const auto b = p.slot_of(state::ParticleHandle::from_key(r.key_b));
     if (a && b) {
       const double d = norm(Vec3{p.x[*b] - p.x[*a], p.y[*b] - p.y[*a], p.z[*b] - p.z[*a]});
       lens += lens_volume(p.radius[*a], p.radius[*b], d);

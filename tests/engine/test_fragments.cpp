@@ -148,8 +148,7 @@ TEST(Fragments, MassMomentumAndLineageAreKept) {
   }
   EXPECT_EQ(q.splits[1], 0);
   EXPECT_EQ(q.parent[1], ParticleStore::no_parent);
-  EXPECT_FALSE(q.alive(crushdem::state::ParticleHandle{static_cast<std::uint32_t>(parent_key & 0xffffffffu),
-                                                        static_cast<std::uint32_t>(parent_key >> 32)}));
+  EXPECT_FALSE(q.alive(crushdem::state::ParticleHandle::from_key(parent_key)));
   // Birth overlap 2 r_f - 2 (r - r_f) = (4 2^(-1/3) - 2) r; its linear-law energy k delta^2 / 2.
   const double delta = (4 * std::cbrt(0.5) - 2) * 1e-3;
   EXPECT_NEAR(report.overlap_energy, 0.5 * kn * delta * delta, 1e-12);

@@ -28,6 +28,11 @@ struct ParticleHandle {
   [[nodiscard]] constexpr std::uint64_t key() const {
     return static_cast<std::uint64_t>(generation) << 32 | index;
   }
+  // The handle of a key() (records that outlive slots keep keys: contact
+  // history, fragment releases).
+  [[nodiscard]] static constexpr ParticleHandle from_key(std::uint64_t key) {
+    return {static_cast<std::uint32_t>(key & 0xffffffffu), static_cast<std::uint32_t>(key >> 32)};
+  }
   friend constexpr bool operator==(const ParticleHandle&, const ParticleHandle&) = default;
 };
 
