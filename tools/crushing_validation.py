@@ -102,6 +102,8 @@ import os
 import re
 import sys
 
+from atomic_output import replace_atomically, write_text  # tools/atomic_output.py
+
 import numpy as np
 
 try:
@@ -477,23 +479,6 @@ def json_line(result):
 
 # ---------------------------------------------------------------- output helpers
 
-
-def replace_atomically(path, write):
-    tmp = f"{path}.{os.getpid()}.tmp"
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
-def write_text(path, text):
-    def write(tmp):
-        with open(tmp, "w") as f:
-            f.write(text)
-    replace_atomically(path, write)
 
 
 def fmt(x, digits=4):

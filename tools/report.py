@@ -29,6 +29,8 @@ import json
 import math
 import os
 import sys
+
+from atomic_output import replace_atomically, write_text  # tools/atomic_output.py
 from dataclasses import dataclass, field
 
 import matplotlib
@@ -126,27 +128,10 @@ def read_summary(path, keys):
 # ---------------------------------------------------------------- output
 
 
-def replace_atomically(path, write):
-    tmp = f"{path}.{os.getpid()}.tmp"
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
 def save_figure(fig, path):
     replace_atomically(path, lambda tmp: fig.savefig(tmp, format="png", dpi=150))
     plt.close(fig)
 
-
-def write_text(path, text):
-    def write(tmp):
-        with open(tmp, "w") as f:
-            f.write(text)
-    replace_atomically(path, write)
 
 
 def fmt_int(x):

@@ -49,6 +49,8 @@ import math
 import os
 import re
 import sys
+
+from atomic_output import replace_atomically, write_text  # tools/atomic_output.py
 from dataclasses import dataclass, field
 
 import matplotlib
@@ -287,27 +289,10 @@ def enclosed_volume(membrane):
 # ---------------------------------------------------------------- output helpers
 
 
-def replace_atomically(path, write):
-    tmp = f"{path}.{os.getpid()}.tmp"
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
 def save_figure(fig, path):
     replace_atomically(path, lambda tmp: fig.savefig(tmp, format="png", dpi=150))
     plt.close(fig)
 
-
-def write_text(path, text):
-    def write(tmp):
-        with open(tmp, "w") as f:
-            f.write(text)
-    replace_atomically(path, write)
 
 
 def fmt(x, digits=4):
