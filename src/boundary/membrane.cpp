@@ -580,7 +580,16 @@ void Membrane::candidate_facets(const Vec3& centre, double radius, MembraneConta
   for (const std::uint32_t t : query.candidates) {
     const Vec3 to_centre = centre - facet_centre_[t];
     const double reach = radius + facet_radius_[t];
-    if (dot(to_centre, to_centre) < reach * reach) {
+    if (dot(to_centre, to_centre) >= reach * reach) {
+      continue;  // beyond the facet's bounding sphere
+    }
+    // The facet itself, not its bounding sphere: a facet is about 2 mm across
+    // in the paper's cell, so its bounding sphere reaches a millimetre into the
+    // sample and would list most spheres of the outer shell for every step.
+    const TriangleNodes& tri = triangles_[t];
+    const geometry::TriangleClosestPoint q =
+        geometry::closest_point_on_triangle(centre, nodes_[tri[0]], nodes_[tri[1]], nodes_[tri[2]]);
+    if (q.distance_squared < radius * radius) {
       out.push_back(t);
     }
   }

@@ -816,10 +816,10 @@ void Simulation::membrane_forces() {
   // cannot close a gap of 2 skins, so the contacts found are exactly those of a
   // search over all spheres (the trajectory does not depend on the list).
   const double skin = settings_.neighbour_skin;
-  // With each candidate its facets: those whose bounding sphere is within the
-  // same 2 skins (a facet's points move at most skin/2 before the list is
-  // rebuilt), so each step tests a handful of facets per sphere; the contacts
-  // are exactly find_contacts' (Membrane::contacts_among).
+  // With each candidate its facets: those with a point within the same 2
+  // skins (a facet's points move at most skin/2 before the list is rebuilt),
+  // so each step tests a few facets per sphere, and only spheres next to the
+  // membrane; the contacts are exactly find_contacts' (Membrane::contacts_among).
   if (!membrane_candidates_valid_ || membrane_travel_ > 0.5 * skin) {
     membrane_candidates_.clear();
     membrane_facet_begin_.assign(1, 0);

@@ -493,6 +493,62 @@ TEST(Membrane, ContactsAgreeWithBruteForceAndHaveNoDuplicates) {
   EXPECT_LT(touching, 2700);  // and the early-out too: most spheres touch nothing
 }
 
+// The Verlet half of the contact search (Simulation::membrane_forces): the
+// facets listed for a sphere are exactly those with a point within the given
+// reach (not those whose bounding sphere is), and the contacts among them are
+// find_contacts' own, in the same order.
+TEST(Membrane, CandidateFacetsAreThoseWithinReachAndKeepEveryContact) {
+  Membrane m(cell(16, 9));
+  set_nodes(m, radially_displaced(m, 0.05, 11));
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> angle(0, 2 * pi);
+  std::uniform_real_distribution<double> height(m.z_lo() - 0.002, m.z_hi() + 0.002);
+  std::uniform_real_distribution<double> radial(0.015, 0.027);
+  std::uniform_real_distribution<double> size(2e-5, 6e-3);
+  MembraneContactQuery query;
+  MembraneContactQuery direct;
+  std::size_t listed = 0;
+  std::size_t within_bounding_spheres = 0;
+  int with_contacts = 0;
+  for (int s = 0; s < 3000; ++s) {
+    const double t = angle(rng);
+    const double rho = radial(rng);
+    const Vec3 c{rho * std::cos(t), rho * std::sin(t), height(rng)};
+    const double r = size(rng);
+    const double reach = r + 1e-3;  // the sphere and a margin of 1 mm
+    std::vector<std::uint32_t> facets;
+    m.candidate_facets(c, reach, query, facets);
+    std::set<std::uint32_t> brute;
+    for (std::size_t k = 0; k < m.triangles().size(); ++k) {
+      const auto& tri = m.triangles()[k];
+      const Vec3& a = m.nodes()[tri[0]];
+      const Vec3& b = m.nodes()[tri[1]];
+      const Vec3& cc = m.nodes()[tri[2]];
+      if (geometry::closest_point_on_triangle(c, a, b, cc).distance_squared < reach * reach) {
+        brute.insert(static_cast<std::uint32_t>(k));
+      }
+      const Vec3 centroid = (a + b + cc) * (1.0 / 3.0);
+      const double bound = std::max({norm(a - centroid), norm(b - centroid), norm(cc - centroid)});
+      within_bounding_spheres += norm(c - centroid) < reach + bound ? 1 : 0;
+    }
+    EXPECT_EQ(std::set<std::uint32_t>(facets.begin(), facets.end()), brute);
+    EXPECT_EQ(facets.size(), brute.size()) << "a facet listed twice";
+    listed += facets.size();
+
+    m.contacts_among(c, r, facets, query);
+    m.find_contacts(c, r, direct);
+    ASSERT_EQ(query.contacts.size(), direct.contacts.size());
+    for (std::size_t k = 0; k < direct.contacts.size(); ++k) {
+      EXPECT_EQ(query.contacts[k].triangle, direct.contacts[k].triangle);
+      EXPECT_EQ(query.contacts[k].overlap, direct.contacts[k].overlap);
+    }
+    with_contacts += direct.contacts.empty() ? 0 : 1;
+  }
+  EXPECT_GT(with_contacts, 300);
+  // The filter is worth having: the bounding spheres would list far more.
+  EXPECT_LT(2 * listed, within_bounding_spheres);
+}
+
 TEST(Membrane, ContactOverAFaceAndOneSidedPushBack) {
   const Membrane m(cell(16, 9));
   // Facet 2 q of quad (ring 3, sector 5): a point 0.3/0.3/0.4 of the way.
