@@ -134,8 +134,13 @@ engine::SimulationSettings cell_simulation(const io::RunConfig& config, double f
   if (config.breakage && s.neighbour_skin == 0) {
     // The engine's default skin is a quarter of the smallest particle it is
     // given; a restart of a crushing run is given fragments, so the skin is
-    // fixed from the config's sample instead (the same for both).
-    s.neighbour_skin = 0.25 * t.d_min;
+    // fixed from the config's sample instead (the same for both). A twentieth
+    // of it, not a quarter: fragments down to a thirtieth of it soon make most
+    // of the bodies, and each lists every body within the skin (a quarter of
+    // the sample's size listed 12 pairs per body at 20,000 bodies, a twentieth
+    // 4.3; the run is 30 % faster for the more frequent rebuilds:
+    // docs/benchmarks.md, "Membrane facet lists by distance, and the crushing skin").
+    s.neighbour_skin = 0.05 * t.d_min;
   }
   return s;
 }
