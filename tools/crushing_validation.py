@@ -137,7 +137,8 @@ JSON_KEYS = ["ncl_slope", "compression_law_slope", "ncl_points", "ncl_r2", "ncl_
              "evsm_r2", "evsm_points", "evz5_slope", "evz5_r2", "evz5_points",
              "particles_start", "particles_end", "breaks", "d_min_end", "d_max_end",
              "size_span", "wall_s", "stages", "p_start", "p_end", "e_start", "e_end",
-             "v_overlap_star_end", "e_end_union", "unconverged_stages", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
+             "v_overlap_star_end", "e_end_union", "unconverged_stages", "ncl_local_slopes",
+             "ncl_end_slope", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
 
 
 class RunDirError(Exception):
@@ -306,6 +307,13 @@ def line_fit(x, y):
     return slope, intercept, r2
 
 
+def local_slopes(p, e):
+    """Slopes of log10 e against log10 p between consecutive points (p ascending)."""
+    lp, le = np.log10(np.asarray(p, float)), np.log10(np.asarray(e, float))
+    return [float((le[k + 1] - le[k]) / (lp[k + 1] - lp[k])) for k in range(len(lp) - 1)
+            if lp[k + 1] != lp[k]]
+
+
 def through_origin_fit(x, y):
     """Least squares y = c x: (c, R^2) with SS_tot about the mean of y, or None."""
     x, y = np.asarray(x, float), np.asarray(y, float)
@@ -378,6 +386,10 @@ def analyse(run_dir):
         else:
             r["ncl_slope"], _, r["ncl_r2"] = fit
             r["ncl_p_min"], r["ncl_p_max"] = float(p[ncl].min()), float(p[ncl].max())
+    # The NCL's slope stage by stage: a straight NCL has them all equal; a curved one shows
+    # where it is heading (the compression law is the NCL's, the line after the yield bend).
+    r["ncl_local_slopes"] = local_slopes(p[ncl], e[ncl])
+    r["ncl_end_slope"] = r["ncl_local_slopes"][-1] if r["ncl_local_slopes"] else math.nan
 
     # Fractal dimension (the library's, last stage) and its check on the PSD.
     r["fractal_d"] = float(states["fractal_d"][last])
@@ -766,6 +778,12 @@ def validation_text(run_dir, r):
           f"{fmt(r['ncl_p_max'] * 1e-6)} MPa, R² = {fmt(r['ncl_r2'])}; off by {ncl_dev:.1%})")
          if finite(r["ncl_slope"]) else f"undefined ({r['ncl_points']} stages past 2 p_y)",
          verdict(r["ncl_pass"], finite(r["ncl_slope"]))),
+        ("NCL slope stage by stage (for information)",
+         f"one slope, {cl:.3f}, on a straight NCL",
+         (", ".join(f"{x:.3f}" for x in r["ncl_local_slopes"])
+          + f" (the last, {r['ncl_end_slope']:.3f}, off by "
+          f"{abs(r['ncl_end_slope'] - cl) / abs(cl):.1%})")
+         if r["ncl_local_slopes"] else "undefined", "-"),
         ("fractal dimension D (last stage)",
          f"{PAPER_D} within {D_TOLERANCE} over ≥ {D_MIN_DECADES:g} decade",
          (f"{r['fractal_d']:.3f} over {fmt(r['fractal_fit_decades'], 3)} decades "

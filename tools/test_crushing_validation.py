@@ -162,6 +162,10 @@ class CrushingValidationTest(unittest.TestCase):
         self.assertAlmostEqual(r["ncl_r2"], 1.0, delta=1e-9)
         self.assertEqual(r["ncl_points"], len(NCL_STAGES))
         self.assertEqual(r["ncl_stages"], NCL_STAGES)
+        self.assertEqual(len(r["ncl_local_slopes"]), len(NCL_STAGES) - 1)
+        for slope in r["ncl_local_slopes"]:
+            self.assertAlmostEqual(slope, -0.55, delta=1e-9)
+        self.assertAlmostEqual(r["ncl_end_slope"], -0.55, delta=1e-9)
         self.assertAlmostEqual(r["compression_law_slope"], -0.55, delta=1e-12)
         self.assertAlmostEqual(r["yield_p"], P[YIELD_STAGE] * (1 + 1e-4), delta=1e-6)
         self.assertEqual(r["yield_stage"], YIELD_STAGE)
@@ -219,9 +223,10 @@ class CrushingValidationTest(unittest.TestCase):
         self.assertEqual(code, 0, err)
         r = last_json(out)
         for key in ("yield_p", "ncl_slope", "ncl_r2", "evsm_slope", "evsm_r2", "evz5_slope",
-                    "evz5_r2"):
+                    "evz5_r2", "ncl_end_slope"):
             self.assertIsNone(r[key], key)
         self.assertEqual(r["ncl_points"], 0)
+        self.assertEqual(r["ncl_local_slopes"], [])
         self.assertFalse(r["ncl_pass"] or r["evsm_pass"])
         self.assertIn("no yield", err)
         self.assertTrue(os.path.isfile(os.path.join(self.dir, "fig7_e_vsm.png")))
@@ -293,6 +298,12 @@ class CrushingValidationTest(unittest.TestCase):
         c, r2 = cv.through_origin_fit([1, 2], [2, 4])
         self.assertEqual((c, r2), (2.0, 1.0))
         self.assertIsNone(cv.line_fit([1, 1], [1, 2]))
+        # A curved NCL: the slope steepens from log10(0.5) to log10(0.2) per decade.
+        slopes = cv.local_slopes([1e7, 1e8, 1e9], [1.0, 0.5, 0.1])
+        self.assertEqual(len(slopes), 2)
+        self.assertAlmostEqual(slopes[0], math.log10(0.5), delta=1e-12)
+        self.assertAlmostEqual(slopes[1], math.log10(0.2), delta=1e-12)
+        self.assertEqual(cv.local_slopes([1e7], [1.0]), [])
         self.assertEqual(cv.json_line({"ncl_slope": float("nan")}).count("null"),
                          len(cv.JSON_KEYS))
 
