@@ -138,7 +138,7 @@ engine::SimulationSettings cell_simulation(const io::RunConfig& config, double f
     // of it, not a quarter: fragments down to a thirtieth of it soon make most
     // of the bodies, and each lists every body within the skin (a quarter of
     // the sample's size listed 12 pairs per body at 20,000 bodies, a twentieth
-    // 4.3; the run is 30 % faster for the more frequent rebuilds:
+    // 4.3; the run is 30 % faster in spite of more frequent rebuilds:
     // docs/benchmarks.md, "Membrane facet lists by distance, and the crushing skin").
     s.neighbour_skin = 0.05 * t.d_min;
   }

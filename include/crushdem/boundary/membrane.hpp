@@ -212,10 +212,10 @@ class Membrane {
   // into query.contacts, in ascending facet order.
   void find_contacts(const Vec3& centre, double radius, MembraneContactQuery& query) const;
   // The two halves of find_contacts, for a Verlet list of facets per sphere:
-  // candidate_facets appends to `out` every facet with a point
-  // nearer than `radius` to the centre (with radius = the sphere's radius plus
-  // a margin, a superset of the facets the sphere overlaps while neither moves
-  // more than the margin);
+  // candidate_facets appends to `out` every facet with a point nearer than
+  // `radius` to the centre (with radius = the sphere's radius plus a margin,
+  // a superset of the facets the sphere overlaps while neither moves more
+  // than the margin);
   // contacts_among finds the contacts among the given facets only, with the
   // same results and order as find_contacts when they include every facet
   // the sphere overlaps.
