@@ -205,11 +205,13 @@ CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSetti
   return out;
 }
 
-PackingMeasures measure_packing(const engine::Simulation& sim) {
+BodyContacts body_contacts(const engine::Simulation& sim) {
   const auto& p = sim.particles();
   const auto& cl = sim.clumps();
-  const state::BodyIndex index = state::body_index(p, cl);
-  analysis::ParticleSet set;
+  BodyContacts out;
+  out.index = state::body_index(p, cl);
+  const state::BodyIndex& index = out.index;
+  analysis::ParticleSet& set = out.set;
   set.diameter.reserve(index.bodies);
   set.volume.reserve(index.bodies);
   for (std::size_t i = 0; i < p.size(); ++i) {
@@ -223,7 +225,7 @@ PackingMeasures measure_packing(const engine::Simulation& sim) {
     set.diameter.push_back(cl.diameter[c]);
     set.volume.push_back(cl.volume[c]);
   }
-  std::vector<analysis::ContactPair> contacts;
+  std::vector<analysis::ContactPair>& contacts = out.contacts;
   const auto& pairs = sim.pair_contacts();
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     if (pairs.touching(k)) {
@@ -234,6 +236,14 @@ PackingMeasures measure_packing(const engine::Simulation& sim) {
       }
     }
   }
+  return out;
+}
+
+PackingMeasures measure_packing(const engine::Simulation& sim) {
+  const auto& p = sim.particles();
+  const BodyContacts bodies = body_contacts(sim);
+  const analysis::ParticleSet& set = bodies.set;
+  const std::vector<analysis::ContactPair>& contacts = bodies.contacts;
   PackingMeasures m;
   m.bodies = set.size();
   if (set.size() == 0) {

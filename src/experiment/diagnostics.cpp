@@ -1,6 +1,7 @@
 #include "crushdem/experiment/diagnostics.hpp"
 
 #include "crushdem/experiment/contact_forces.hpp"
+#include "crushdem/experiment/crushing.hpp"
 
 #include "crushdem/io/vtu.hpp"
 
@@ -241,11 +242,28 @@ void write_particle_vtu(const std::filesystem::path& path, const engine::Simulat
     angular.float64[3 * i + 2] = p.wz[i];
     id.int64[i] = static_cast<std::int64_t>(p.handle[i].key());
   }
+  // The paper's smallest particles (Z_sm <= Z_bg, docs/analysis.md) of the
+  // bodies, on each of their spheres: colour by `smallest` to see where they sit.
+  const BodyContacts bodies = body_contacts(sim);
+  const analysis::SmallestParticles smallest =
+      analysis::smallest_particles(bodies.set, bodies.contacts);
+  io::VtuArray z_smaller{"z_smaller", 1, {}, std::vector<std::int64_t>(n)};
+  io::VtuArray z_bigger{"z_bigger", 1, {}, std::vector<std::int64_t>(n)};
+  io::VtuArray is_smallest{"smallest", 1, {}, std::vector<std::int64_t>(n)};
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t b = bodies.index.body_of_element[i];
+    z_smaller.int64[i] = smallest.z_smaller[b];
+    z_bigger.int64[i] = smallest.z_bigger[b];
+    is_smallest.int64[i] = smallest.is_smallest[b] ? 1 : 0;
+  }
   if (clumps.empty()) {
-    io::write_vertex_vtu(path, p.x, p.y, p.z, {radius, velocity, angular, id, coord, splits});
+    io::write_vertex_vtu(
+        path, p.x, p.y, p.z,
+        {radius, velocity, angular, id, coord, splits, z_smaller, z_bigger, is_smallest});
   } else {
     io::write_vertex_vtu(path, p.x, p.y, p.z,
-                         {radius, velocity, angular, id, coord, body, diameter, orientation, splits});
+                         {radius, velocity, angular, id, coord, body, diameter, orientation, splits,
+                          z_smaller, z_bigger, is_smallest});
   }
 }
 

@@ -1,22 +1,28 @@
 // Crushing (issue 6): the breakage check against a closed-form particle
 // stress, the split along the minor principal direction, a checkpoint holding
-// fragments, lineage and releases that restarts bit for bit, and the
-// [breakage] config's errors.
+// fragments, lineage and releases that restarts bit for bit, the
+// [breakage] config's errors, and the smallest particles in the snapshots.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <numbers>
 #include <random>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "crushdem/breakage/splitting.hpp"
 #include "crushdem/breakage/strength.hpp"
 #include "crushdem/core/error.hpp"
 #include "crushdem/engine/simulation.hpp"
 #include "crushdem/experiment/crushing.hpp"
+#include "crushdem/experiment/diagnostics.hpp"
 #include "crushdem/io/checkpoint.hpp"
 #include "crushdem/io/run_config.hpp"
 
@@ -306,3 +312,64 @@ TEST(Crushing, ElasticEnergyOfTwoWallSprings) {
 }
 
 }  // namespace
+
+namespace {
+
+// One Int64 point array of a VTU written by io::write_vertex_vtu (raw appended
+// data, a UInt64 byte count before each block).
+std::vector<std::int64_t> vtu_int64_array(const fs::path& path, const std::string& name) {
+  std::ifstream in(path, std::ios::binary);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t tag = text.find("Name=\"" + name + "\"");
+  EXPECT_NE(tag, std::string::npos) << name;
+  if (tag == std::string::npos) {
+    return {};
+  }
+  const std::size_t at = text.find("offset=\"", tag) + 8;
+  const std::size_t offset = std::stoull(text.substr(at, text.find('"', at) - at));
+  const std::size_t data = text.find('_', text.find("<AppendedData")) + 1;
+  std::uint64_t bytes = 0;
+  std::memcpy(&bytes, text.data() + data + offset, sizeof bytes);
+  std::vector<std::int64_t> v(bytes / sizeof(std::int64_t));
+  std::memcpy(v.data(), text.data() + data + offset + sizeof bytes, bytes);
+  return v;
+}
+
+}  // namespace
+
+// A big sphere touching two half-size ones: the two small ones are the
+// smallest particles (Z_sm 0 <= Z_bg 1), the big one is not (Z_sm 2 > Z_bg 0);
+// the snapshot carries the measure on each sphere, as the packing measures count it.
+TEST(Crushing, SnapshotMarksTheSmallestParticles) {
+  SimulationSettings s;
+  s.gravity = {0, 0, 0};
+  s.contact.law = "linear";
+  s.contact.normal_stiffness = kn;
+  ParticleStore p;
+  for (const auto& [x, radius] : {std::pair{0.0, r}, std::pair{1.5 * r - squeeze, 0.5 * r},
+                                  std::pair{-(1.5 * r - squeeze), 0.5 * r}}) {
+    SphereInit init;
+    init.x = x;
+    init.radius = radius;
+    init.density = 2650;
+    p.add(init);
+  }
+  Simulation sim(s, std::move(p));
+  sim.step();
+  const auto bodies = crushdem::experiment::body_contacts(sim);
+  EXPECT_EQ(bodies.set.size(), 3u);
+  EXPECT_EQ(bodies.contacts.size(), 2u);
+  const auto measures = crushdem::experiment::measure_packing(sim);
+  const double small = std::pow(0.5 * r, 3);
+  EXPECT_NEAR(measures.v_sm_star, 2 * small / (2 * small + r * r * r), 1e-12);
+
+  const fs::path dir = fs::temp_directory_path() / "crushdem_test_snapshot_smallest";
+  fs::create_directories(dir);
+  const fs::path file = dir / "snapshot.vtu";
+  crushdem::experiment::write_particle_vtu(file, sim);
+  // Slots in the order added (no sort): the big sphere, then the two small ones.
+  EXPECT_EQ(vtu_int64_array(file, "smallest"), (std::vector<std::int64_t>{0, 1, 1}));
+  EXPECT_EQ(vtu_int64_array(file, "z_smaller"), (std::vector<std::int64_t>{2, 0, 0}));
+  EXPECT_EQ(vtu_int64_array(file, "z_bigger"), (std::vector<std::int64_t>{0, 1, 1}));
+  fs::remove_all(dir);
+}

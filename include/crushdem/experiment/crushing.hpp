@@ -16,6 +16,7 @@
 #include "crushdem/analysis/packing_analysis.hpp"
 #include "crushdem/breakage/settings.hpp"
 #include "crushdem/engine/simulation.hpp"
+#include "crushdem/state/clump_store.hpp"
 
 namespace crushdem::experiment {
 
@@ -52,6 +53,17 @@ struct CrushCheck {
 
 // Checks every body of `sim` and breaks those at or over their strength.
 CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSettings& settings);
+
+// The bodies of the current state as the analysis library's particle set (free
+// spheres, then clumps: state::body_index's order, d_e and exact volume) and
+// their touching contact points (one per touching pair of elements of two
+// bodies; walls and membrane are not particles).
+struct BodyContacts {
+  state::BodyIndex index;
+  analysis::ParticleSet set;
+  std::vector<analysis::ContactPair> contacts;
+};
+[[nodiscard]] BodyContacts body_contacts(const engine::Simulation& sim);
 
 // The paper's packing measures of the current state (analysis/packing_analysis.hpp),
 // over the bodies (free spheres and clumps, d_e and exact volume) and their

@@ -80,7 +80,9 @@ class Diagnostics {
 [[nodiscard]] std::uint64_t state_hash(const state::ParticleStore& particles);
 
 // A snapshot of the particles for ParaView (VTU of points: radius, velocity,
-// angular_velocity, id, coordination; with clumps also body, d_e, orientation).
+// angular_velocity, id, coordination; with clumps also body, d_e, orientation;
+// then splits and the body's z_smaller, z_bigger and smallest (Z_sm <= Z_bg)
+// from the touching pair contacts).
 // coordination_override: per-slot values to write instead (the initial state's,
 // counted from overlaps before the first step).
 void write_particle_vtu(const std::filesystem::path& path, const engine::Simulation& sim,
