@@ -48,6 +48,17 @@ TEST(ExampleConfigs, PaperCasesAreThePapersCases) {
     EXPECT_NEAR(t.stresses.back(), 1e8, 1) << name;
     EXPECT_NEAR(config.breakage->weibull.modulus, 3.3, 1e-12) << name;
     EXPECT_NEAR(config.breakage->weibull.q0_ref, 37.5e6, 1) << name;
+    // The 800 cases share the sphere case's crushing settings (docs/paper.md).
+    if (name.ends_with("-800")) {
+      const auto spheres = crushdem::io::read_run_config(examples / "paper" / "spheres-800.toml");
+      EXPECT_EQ(config.simulation.contact.law, spheres.simulation.contact.law) << name;
+      EXPECT_EQ(config.simulation.contact.effective_modulus,
+                spheres.simulation.contact.effective_modulus)
+          << name;
+      EXPECT_EQ(config.breakage->policy.overlap, spheres.breakage->policy.overlap) << name;
+      EXPECT_EQ(config.breakage->local_maxima_only, spheres.breakage->local_maxima_only) << name;
+      EXPECT_EQ(t.preparation_friction, spheres.triaxial->preparation_friction) << name;
+    }
     if (name == "clumps-D-800") {
       ASSERT_EQ(t.fractions.size(), 3u);
       EXPECT_EQ(t.fractions[0], 1.0);
