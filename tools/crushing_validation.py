@@ -121,6 +121,8 @@ PSD_COLUMNS = ["diameter", "count", "percent_finer", "number_larger"]
 
 DEFAULT_WEIBULL_MODULUS = 3.3
 YIELD_BREAK_FRACTION = 0.01  # breaks > 1 % of the initial particle count: yield
+# e against V_sm*: breaks > 10 % of the initial count (before it the sample is still one size)
+EVSM_BREAK_FRACTION = 0.1
 NCL_START_FACTOR = 2.0  # the NCL is fitted from NCL_START_FACTOR x yield_p
 MIN_FIT_POINTS = 3
 FRACTAL_COARSE_COUNT = 10  # d_hi: the largest size with N(L > d) >= this (docs/analysis.md)
@@ -412,8 +414,10 @@ def analyse(run_dir):
     # e against V_sm* and against the Z <= 5 fraction, from yield on (breaks > 1 % of N0): the
     # paper leaves out "the initial states when the samples consist of a single particle size",
     # and a state with a handful of fragments among hundreds of equal spheres is one of them
-    # (every equal sphere counts as a smallest particle, so V_sm* stays near 1).
-    broken = breaks > YIELD_BREAK_FRACTION * states["particles"][0]
+    # (every equal sphere counts as a smallest particle, so V_sm* stays near 1): a stage is
+    # fitted once more than 10 % of the initial particles have broken (1 % let 4 fragments among
+    # 196 originals, V_sm* 0.99, into a 200-sphere fit).
+    broken = breaks > EVSM_BREAK_FRACTION * states["particles"][0]
     fits = {}
     for key, column, name in (("evsm", "v_sm_star", "V_sm*"), ("evz5", "v_z5_star", "V*(Z<=5)")):
         x = states[column]
@@ -718,9 +722,9 @@ def figures(r, ctx, out_dir):
     for ax, key, column, xlabel, title, symbol in panels:
         x = states[column]
         used = ctx["fits"][key]
-        before = np.isfinite(x) & np.isfinite(e) & ~(breaks > YIELD_BREAK_FRACTION * states["particles"][0])
+        before = np.isfinite(x) & np.isfinite(e) & ~(breaks > EVSM_BREAK_FRACTION * states["particles"][0])
         ax.plot(x[before], e[before], "o", mfc="white", mec="0.5", ms=6, zorder=3,
-                label="before breakage (uniform sample; not fitted)")
+                label="before 10 % of N₀ broke (one size; not fitted)")
         if used.any():
             ax.plot(x[used], e[used], "o", color="C0", ms=6, zorder=3,
                     label="from yield on (fitted)")

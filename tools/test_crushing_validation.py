@@ -11,7 +11,8 @@ were made with:
     k = 6 (3.16 MPa), the yield stage; e on the NCL e = 0.55 (p / 10 MPa)^-0.55 exactly for
     p >= 2 p_y (k >= 8) and off it at the yield stage and the one after (the bend), so
     ncl_slope = -0.55 only if the bend is left out;
-  - e = 1.7 V_sm* exactly after breakage starts (breaks > 0; fitted from yield on): evsm_slope 1.7, evsm_r2 1;
+  - e = 1.7 V_sm* exactly after breakage starts (breaks > 0; fitted once breaks > 10 % of N0,
+    from the stage after yield on): evsm_slope 1.7, evsm_r2 1;
     e = 2.3 V*(Z<=5) with a known perturbation: evz5_slope and evz5_r2 as computed here;
   - the last PSD a hierarchy d_j = 2 mm x 2^(-j/2.5) with N(L > d_j) = 200 x 2^(j-1), an exact
     power law of dimension 2.5: fractal_d_psd = 2.5.
@@ -172,7 +173,8 @@ class CrushingValidationTest(unittest.TestCase):
         self.assertAlmostEqual(r["evsm_slope"], EVSM, delta=1e-9)
         self.assertAlmostEqual(r["evsm_r2"], 1.0, delta=1e-12)
         # V*(Z<=5): the through-origin fit computed independently here.
-        broken = list(range(YIELD_STAGE, STAGES))  # from yield on (breaks > 1 % of N0)
+        # From the stage after yield (40 breaks of 800 at yield: not > 10 % of N0).
+        broken = list(range(YIELD_STAGE + 1, STAGES))
         x = [vz5[k] for k in broken]
         y = [e_of(k) for k in broken]
         c = sum(a * b for a, b in zip(x, y)) / sum(a * a for a in x)
