@@ -427,23 +427,34 @@ TEST(Membrane, ServoIsStableForStiffContactsAndFullRelaxation) {
   expect_stable_on_stiff_particles(0.2);
 }
 
+// Random spheres about a membrane's wall: centres at radii [rho_lo, 0.027] m
+// from the axis and heights to 2 mm beyond either end, radii 20 um to 6 mm.
+struct SpheresAroundTheWall {
+  SpheresAroundTheWall(const Membrane& m, std::uint64_t seed, double rho_lo)
+      : rng(seed), height(m.z_lo() - 0.002, m.z_hi() + 0.002), radial(rho_lo, 0.027) {}
+  std::pair<Vec3, double> next() {
+    const double t = angle(rng);
+    const double rho = radial(rng);
+    const Vec3 c{rho * std::cos(t), rho * std::sin(t), height(rng)};
+    return {c, size(rng)};
+  }
+  std::mt19937_64 rng;
+  std::uniform_real_distribution<double> angle{0, 2 * pi};
+  std::uniform_real_distribution<double> height;
+  std::uniform_real_distribution<double> radial;
+  std::uniform_real_distribution<double> size{2e-5, 6e-3};
+};
+
 TEST(Membrane, ContactsAgreeWithBruteForceAndHaveNoDuplicates) {
   Membrane m(cell(16, 9));
   set_nodes(m, radially_displaced(m, 0.05, 11));
-  std::mt19937_64 rng(99);
-  std::uniform_real_distribution<double> angle(0, 2 * pi);
-  std::uniform_real_distribution<double> height(m.z_lo() - 0.002, m.z_hi() + 0.002);
-  std::uniform_real_distribution<double> radial(0.019, 0.027);
-  std::uniform_real_distribution<double> size(2e-5, 6e-3);
+  SpheresAroundTheWall spheres(m, 99, 0.019);
   MembraneContactQuery query;
   int face_contacts = 0;
   int shared_features = 0;
   int touching = 0;
   for (int s = 0; s < 3000; ++s) {
-    const double t = angle(rng);
-    const double rho = radial(rng);
-    const Vec3 c{rho * std::cos(t), rho * std::sin(t), height(rng)};
-    const double r = size(rng);
+    const auto [c, r] = spheres.next();
     m.find_contacts(c, r, query);
     std::set<std::uint32_t> brute;
     std::set<std::uint32_t> brute_faces;
@@ -500,21 +511,14 @@ TEST(Membrane, ContactsAgreeWithBruteForceAndHaveNoDuplicates) {
 TEST(Membrane, CandidateFacetsAreThoseWithinReachAndKeepEveryContact) {
   Membrane m(cell(16, 9));
   set_nodes(m, radially_displaced(m, 0.05, 11));
-  std::mt19937_64 rng(7);
-  std::uniform_real_distribution<double> angle(0, 2 * pi);
-  std::uniform_real_distribution<double> height(m.z_lo() - 0.002, m.z_hi() + 0.002);
-  std::uniform_real_distribution<double> radial(0.015, 0.027);
-  std::uniform_real_distribution<double> size(2e-5, 6e-3);
+  SpheresAroundTheWall spheres(m, 7, 0.015);
   MembraneContactQuery query;
   MembraneContactQuery direct;
   std::size_t listed = 0;
   std::size_t within_bounding_spheres = 0;
   int with_contacts = 0;
   for (int s = 0; s < 3000; ++s) {
-    const double t = angle(rng);
-    const double rho = radial(rng);
-    const Vec3 c{rho * std::cos(t), rho * std::sin(t), height(rng)};
-    const double r = size(rng);
+    const auto [c, r] = spheres.next();
     const double reach = r + 1e-3;  // the sphere and a margin of 1 mm
     std::vector<std::uint32_t> facets;
     m.candidate_facets(c, reach, query, facets);
