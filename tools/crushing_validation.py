@@ -411,13 +411,13 @@ def analyse(run_dir):
     if not finite(r["fractal_d"]):
         warn(warnings, f"{states_path}: fractal_d of the last stage is NaN")
 
-    # e against V_sm* and against the Z <= 5 fraction, from yield on (breaks > 1 % of N0): the
+    # e against V_sm* and against the Z <= 5 fraction, once breakage has begun: the
     # paper leaves out "the initial states when the samples consist of a single particle size",
     # and a state with a handful of fragments among hundreds of equal spheres is one of them
     # (every equal sphere counts as a smallest particle, so V_sm* stays near 1): a stage is
     # fitted once more than 10 % of the initial particles have broken (1 % let 4 fragments among
     # 196 originals, V_sm* 0.99, into a 200-sphere fit).
-    broken = breaks > EVSM_BREAK_FRACTION * states["particles"][0]
+    broken = breaks > EVSM_BREAK_FRACTION * n0
     fits = {}
     for key, column, name in (("evsm", "v_sm_star", "V_sm*"), ("evz5", "v_z5_star", "V*(Z<=5)")):
         x = states[column]
@@ -476,7 +476,7 @@ def analyse(run_dir):
                              and r["fractal_fit_decades"] >= D_MIN_DECADES)
     r["evsm_pass"] = bool(finite(r["evsm_r2"]) and r["evsm_r2"] >= EVSM_MIN_R2)
     r["warnings"] = warnings
-    context = {"states": states, "ncl": ncl, "fits": fits, "last_psd": last_psd,
+    context = {"states": states, "ncl": ncl, "fits": fits, "broken": broken, "last_psd": last_psd,
                "d_range": d_range, "unconverged": unconverged}
     return r, context
 
@@ -722,12 +722,12 @@ def figures(r, ctx, out_dir):
     for ax, key, column, xlabel, title, symbol in panels:
         x = states[column]
         used = ctx["fits"][key]
-        before = np.isfinite(x) & np.isfinite(e) & ~(breaks > EVSM_BREAK_FRACTION * states["particles"][0])
+        before = np.isfinite(x) & np.isfinite(e) & ~ctx["broken"]
         ax.plot(x[before], e[before], "o", mfc="white", mec="0.5", ms=6, zorder=3,
-                label="before 10 % of N₀ broke (one size; not fitted)")
+                label=f"before {EVSM_BREAK_FRACTION:.0%} of N₀ broke (one size; not fitted)")
         if used.any():
             ax.plot(x[used], e[used], "o", color="C0", ms=6, zorder=3,
-                    label="from yield on (fitted)")
+                    label=f"over {EVSM_BREAK_FRACTION:.0%} of N₀ broken (fitted)")
         shown_x = x[np.isfinite(x)]
         xmax = shown_x.max() * 1.08 if shown_x.size and shown_x.max() > 0 else 1.0
         c, r2 = r[f"{key}_slope"], r[f"{key}_r2"]
