@@ -377,19 +377,63 @@ void Simulation::sort_spatially() {
     }
   }
   const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], 1e-300});
-  std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(n);
+  auto key_at = [&](double x, double y, double z) {
+    auto unit = [](double u) { return std::clamp(u, 0.0, 1.0); };
+    return morton_key(unit((x - lo[0]) / extent), unit((y - lo[1]) / extent),
+                      unit((z - lo[2]) / extent));
+  };
+  // A clump's members take its centre's key and stay together in member order
+  // (then the body loops of the integration read and write consecutive slots);
+  // a free sphere is keyed by its own centre. Sort key: (Morton key, group,
+  // slot), the group being the body's slot for members, n + slot for a free
+  // sphere, so members follow each other and ties are broken by the old order.
+  auto& c = clumps_;
+  struct Keyed {
+    std::uint64_t key;
+    std::uint64_t group;
+    std::uint32_t slot;
+    bool operator<(const Keyed& o) const {
+      return key != o.key ? key < o.key : group != o.group ? group < o.group : slot < o.slot;
+    }
+  };
+  std::vector<Keyed> keyed(n);
   for (std::size_t i = 0; i < n; ++i) {
-    keyed[i] = {morton_key((p.x[i] - lo[0]) / extent, (p.y[i] - lo[1]) / extent,
-                           (p.z[i] - lo[2]) / extent),
-                static_cast<std::uint32_t>(i)};
+    keyed[i] = {key_at(p.x[i], p.y[i], p.z[i]), n + i, static_cast<std::uint32_t>(i)};
+  }
+  for (std::size_t b = 0; b < c.size(); ++b) {
+    const std::uint64_t key = key_at(c.x[b], c.y[b], c.z[b]);
+    for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
+      keyed[c.member_slot[k]].key = key;
+      keyed[c.member_slot[k]].group = b;
+    }
   }
   std::sort(keyed.begin(), keyed.end());
   std::vector<std::uint32_t> order(n);
   for (std::size_t i = 0; i < n; ++i) {
-    order[i] = keyed[i].second;
+    order[i] = keyed[i].slot;
   }
   p.permute(order);
-  clumps_.refresh_member_slots(p);
+  if (c.empty()) {
+    return;
+  }
+  // The bodies in the order of their members' slots.
+  std::vector<std::uint32_t> body_order;
+  body_order.reserve(c.size());
+  std::vector<char> placed(c.size(), 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t b = p.clump[i];
+    if (b != state::ParticleStore::no_clump && placed[b] == 0) {
+      placed[b] = 1;
+      body_order.push_back(b);
+    }
+  }
+  c.permute(body_order);
+  c.refresh_member_slots(p);
+  for (std::uint32_t b = 0; b < c.size(); ++b) {
+    for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
+      p.clump[c.member_slot[k]] = b;
+    }
+  }
 }
 
 namespace {

@@ -1,6 +1,7 @@
 #include "crushdem/state/clump_store.hpp"
 
 #include <cassert>
+#include <type_traits>
 
 namespace crushdem::state {
 
@@ -125,6 +126,49 @@ void ClumpStore::remove(std::uint32_t c, ParticleStore& elements) {
       elements.clump[member_slot[m]] = k;
     }
   }
+}
+
+void ClumpStore::permute(const std::vector<std::uint32_t>& order) {
+  assert(order.size() == size());
+  auto gather = [&order](auto& v) {
+    std::remove_reference_t<decltype(v)> moved(v.size());
+    for (std::size_t s = 0; s < order.size(); ++s) {
+      moved[s] = v[order[s]];
+    }
+    v.swap(moved);
+  };
+  for (auto* v : {&x, &y, &z, &vx, &vy, &vz, &qw, &qx, &qy, &qz, &lx, &ly, &lz, &wx, &wy, &wz}) {
+    gather(*v);
+  }
+  for (auto* v : {&fx, &fy, &fz, &tx, &ty, &tz, &mass, &i1, &i2, &i3, &inv_inertial_mass, &ii1,
+                  &ii2, &ii3, &diameter, &volume}) {
+    gather(*v);
+  }
+  gather(shape);
+  gather(id);
+  gather(parent);
+  gather(splits);
+  std::vector<std::uint32_t> begins{0};
+  std::vector<ParticleHandle> handles;
+  std::vector<std::uint32_t> slots;
+  std::vector<double> nbx, nby, nbz;
+  handles.reserve(member_handle.size());
+  for (const std::uint32_t old : order) {
+    for (std::size_t k = member_begin[old]; k < member_begin[old + 1]; ++k) {
+      handles.push_back(member_handle[k]);
+      slots.push_back(member_slot[k]);
+      nbx.push_back(bx[k]);
+      nby.push_back(by[k]);
+      nbz.push_back(bz[k]);
+    }
+    begins.push_back(static_cast<std::uint32_t>(handles.size()));
+  }
+  member_begin.swap(begins);
+  member_handle.swap(handles);
+  member_slot.swap(slots);
+  bx.swap(nbx);
+  by.swap(nby);
+  bz.swap(nbz);
 }
 
 void ClumpStore::refresh_member_slots(const ParticleStore& elements) {

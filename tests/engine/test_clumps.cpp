@@ -7,6 +7,8 @@
 #include <array>
 #include <cmath>
 #include <numbers>
+#include <random>
+#include <vector>
 
 #include "crushdem/analysis/packing_analysis.hpp"
 #include "crushdem/engine/simulation.hpp"
@@ -374,3 +376,124 @@ TEST(ClumpContacts, CollisionConservesLinearMomentumAndDissipates) {
 }
 
 }  // namespace
+
+namespace {
+
+// 64 clumps (the asymmetric shape) plus 16 free spheres on a jittered 4 x 4 x 5
+// lattice, in a shuffled order, converging on the centre: they pile into one
+// cluster (contacts between clumps, and clumps and spheres, for thousands of
+// steps), falling onto a floor.
+Simulation converging_cloud(const SimulationSettings& s) {
+  const auto shape = asymmetric_shape();
+  ClumpStore clumps;
+  clumps.shapes.push_back(shape);
+  ParticleStore elements;
+  std::vector<int> order(80);
+  for (int k = 0; k < 80; ++k) {
+    order[static_cast<std::size_t>(k)] = k;
+  }
+  std::mt19937 rng(11);
+  std::shuffle(order.begin(), order.end(), rng);
+  std::uniform_real_distribution<double> jitter(-0.3 * r0, 0.3 * r0);
+  for (const int k : order) {
+    const Vec3 at{(k % 4 - 1.5) * 4 * r0 + jitter(rng), (k / 4 % 4 - 1.5) * 4 * r0 + jitter(rng),
+                  (k / 16 - 2.0) * 4 * r0 + jitter(rng)};
+    if (k % 5 == 4) {
+      elements.add({.x = at.x,
+                    .y = at.y,
+                    .z = at.z,
+                    .vx = -0.2 * at.x / (4 * r0),
+                    .vy = -0.2 * at.y / (4 * r0),
+                    .vz = -0.2 * at.z / (4 * r0),
+                    .radius = 0.8 * r0,
+                    .density = density});
+      continue;
+    }
+    ClumpInit c;
+    c.diameter = shape.equivalent_diameter();
+    c.density = density;
+    c.position = at;
+    c.orientation = Quaternion::from_axis_angle({0.3, 1, 0.2}, 0.7 * k);
+    c.velocity = -0.2 / (4 * r0) * at;
+    clumps.add(c, elements);
+  }
+  return Simulation(s, std::move(elements), std::move(clumps));
+}
+
+}  // namespace
+
+TEST(ClumpContacts, SpatialSortKeepsEachBodysMembersTogetherAndTheTrajectories) {
+  // With spatial_sort the slots are re-sorted at each rebuild: a clump's members
+  // take its centre's Morton key and stay side by side, and the bodies follow
+  // their members' order, so the integration's body loops stream through the
+  // element arrays. The same bodies (found by id) follow the same trajectories
+  // to rounding: only the summation order changes.
+  auto s = free_space();
+  s.gravity = {0, 0, -300};  // strong, to pile up within 30 ms
+  s.walls.push_back(PlaneWall{"floor", {0, 0, -11 * r0}, {0, 0, 1}, {}});
+  s.contact.restitution = 0.5;
+  s.local_damping = 0.3;
+  s.neighbour_skin = 0.2 * r0;
+  auto sorted_settings = s;
+  sorted_settings.spatial_sort = true;
+  Simulation plain = converging_cloud(s);
+  Simulation sorted = converging_cloud(sorted_settings);
+  std::size_t most_contacts = 0;
+  auto max_gap = [&] {
+    double gap = 0;
+    const auto& a = plain.clumps();
+    const auto& c = sorted.clumps();
+    for (std::uint32_t b = 0; b < a.size(); ++b) {
+      for (std::uint32_t t = 0; t < c.size(); ++t) {
+        if (c.id[t] == a.id[b]) {
+          gap = std::max({gap, std::abs(a.x[b] - c.x[t]), std::abs(a.z[b] - c.z[t])});
+        }
+      }
+    }
+    return gap;
+  };
+  // The first collisions (the bodies meet after ~6000 steps): the same motion to
+  // rounding. Later the pile is chaotic (a difference of 1e-14 m grows x1e3 per
+  // 1500 steps), so the trajectories are compared here.
+  plain.run(8000);
+  sorted.run(8000);
+  ASSERT_GE(sorted.contact_count(), 10U);
+  ASSERT_GT(sorted.broad_phase().builds(), 2U);
+  EXPECT_LT(max_gap(), 1e-12);
+  // On into a pile on the floor, through many more rebuilds.
+  for (int k = 0; k < 44; ++k) {
+    plain.run(500);
+    sorted.run(500);
+    most_contacts = std::max(most_contacts, sorted.contact_count());
+  }
+  ASSERT_GT(most_contacts, 60U) << "the cloud should have piled up";
+  ASSERT_GT(sorted.wall_contact_count(), 20U);
+  ASSERT_GT(sorted.broad_phase().builds(), 100U);
+
+  const auto& c = sorted.clumps();
+  const auto& p = sorted.particles();
+  ASSERT_EQ(c.size(), 64U);
+  std::uint32_t previous_first = 0;
+  bool reordered = false;
+  for (std::uint32_t b = 0; b < c.size(); ++b) {
+    const std::uint32_t first = c.member_slot[c.member_begin[b]];
+    for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
+      EXPECT_EQ(c.member_slot[k], first + (k - c.member_begin[b])) << "body " << b;
+      EXPECT_EQ(p.clump[c.member_slot[k]], b);
+      EXPECT_EQ(p.slot_of(c.member_handle[k]), c.member_slot[k]);
+    }
+    if (b > 0) {
+      EXPECT_GT(first, previous_first) << "bodies in their members' slot order";
+    }
+    previous_first = first;
+    reordered = reordered || c.id[b] != plain.clumps().id[b];
+  }
+  EXPECT_TRUE(reordered) << "the sort left every body in its slot";
+
+  // Every body once, ids unchanged.
+  std::vector<std::uint64_t> ids(c.id.begin(), c.id.end());
+  std::sort(ids.begin(), ids.end());
+  for (std::uint64_t k = 0; k < ids.size(); ++k) {
+    EXPECT_EQ(ids[k], k);
+  }
+}

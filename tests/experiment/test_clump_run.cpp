@@ -7,6 +7,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <tuple>
 
 #include "../test_temp.hpp"
 #include "crushdem/core/error.hpp"
@@ -60,10 +61,17 @@ std::string clump_config(int threads, int steps) {
   return text;
 }
 
-fs::path make_case(const std::string& name, int threads, int steps) {
+// spatial_sort: slots and bodies re-sorted at every rebuild (a clump's members
+// side by side, the bodies in their members' order).
+fs::path make_case(const std::string& name, int threads, int steps, bool spatial_sort = false) {
   const fs::path dir = fresh(name);
   write_clumps_csv(dir / "clumps.csv");
-  crushdem::test::write_text(dir / "config.toml", clump_config(threads, steps));
+  std::string text = clump_config(threads, steps);
+  if (spatial_sort) {
+    const std::string seed = "seed = 7\n";
+    text.replace(text.find(seed), seed.size(), seed + "spatial_sort = true\n");
+  }
+  crushdem::test::write_text(dir / "config.toml", text);
   return dir;
 }
 
@@ -75,11 +83,12 @@ RunResult run_into(const fs::path& config, const fs::path& out, const fs::path& 
   return crushdem::experiment::run(o);
 }
 
-class ClumpRestart : public ::testing::TestWithParam<int> {};
+class ClumpRestart : public ::testing::TestWithParam<std::tuple<int, bool>> {};
 
 TEST_P(ClumpRestart, ContinuesBitForBit) {
-  const int threads = GetParam();
-  const fs::path dir = make_case("restart_" + std::to_string(threads), threads, 20000);
+  const auto [threads, sorted] = GetParam();
+  const fs::path dir = make_case("restart_" + std::to_string(threads) + (sorted ? "_sorted" : ""),
+                                 threads, 20000, sorted);
   const RunResult whole = run_into(dir / "config.toml", dir / "whole");
   const fs::path mid = dir / "whole" / "checkpoints" / "step-000000010000.ckpt";
   ASSERT_TRUE(fs::exists(mid));
@@ -116,7 +125,8 @@ TEST_P(ClumpRestart, ContinuesBitForBit) {
             crushdem::test::read_text(dir / "restarted/states.csv"));
 }
 
-INSTANTIATE_TEST_SUITE_P(Threads, ClumpRestart, ::testing::Values(1, 2));
+INSTANTIATE_TEST_SUITE_P(ThreadsAndSort, ClumpRestart,
+                         ::testing::Combine(::testing::Values(1, 2), ::testing::Bool()));
 
 TEST(ClumpRun, SnapshotsCarryBodyIdDiameterAndOrientation) {
   const fs::path dir = make_case("snapshot", 1, 2500);

@@ -90,6 +90,11 @@ public:
   // O(members) for the elements plus O(total members) to close the gap.
   void remove(std::uint32_t c, ParticleStore& elements);
 
+  // Reorders the bodies: new slot s holds old body order[s] (a permutation), with
+  // its members (their ranges follow). Ids and lineage move with their body. The
+  // caller refreshes ParticleStore::clump of the members (the body slots changed).
+  void permute(const std::vector<std::uint32_t>& order);
+
   // member_slot from member_handle (after the elements were permuted or removed).
   void refresh_member_slots(const ParticleStore& elements);
 
