@@ -22,6 +22,10 @@ Reads (written by `crushdem run` with a [triaxial] section and [breakage] on):
                          ascending (diameter [m]; percent of the mass with d <= diameter;
                          N(L > diameter)). The last stage's is always read (d_max, Fig. 6);
                          those drawn in Fig. 5 when figures are made.
+  RUN_DIR/breaks/stage-NNN.csv  optional: one row per break of stage NNN (column d_e, the
+                         parent's equivalent diameter [m]; docs/breakage.md). Read for the
+                         last stage and up to 3 before it, each with the PSD of the stage
+                         before (the population the breaks came from)
   RUN_DIR/config.toml    the run's config: [breakage] weibull_modulus m (3.3 when absent; a
                          missing file gives a warning and m = 3.3)
   RUN_DIR/summary.json   optional: its "wall_s" is the run's wall time when it is a number;
@@ -57,6 +61,17 @@ Rules (also in docs/validation.md, "How the figures are made"):
                     SS_tot about the mean of e (can be negative); stages with a NaN V_sm* are
                     left out; fewer than 3 points: null and a warning. The same with
                     v_z5_star (the older Z <= 5 criterion): evz5_slope, evz5_r2.
+  Breaks by size    for a stage k with breaks/stage-k.csv: per distinct size of the PSD of
+                    stage k-1, the particles present at the stage's start, the breaks of
+                    particles of that size during stage k (matched to a size within 1e-6
+                    relative) and their ratio, breaks per particle (above 1 when fragments
+                    born in the stage break again). Sizes with fewer than 20 particles at the
+                    start are left out (noise); breaks of sizes absent at the start are
+                    counted apart (unmatched). A fractal PSD of dimension D that keeps its
+                    shape needs B_k = 2 B_(k-1) breaks per class and so a rate ~ d^-(3-D):
+                    d^-0.5 for D = 2.5; a rate equal at every size keeps D = 3 (equal mass
+                    per size). break_rates_last = [[d, particles, breaks], ...] of the last
+                    stage, break_rates_unmatched its unmatched breaks (null without the file).
   Checks (PASS/FAIL in validation.md and *_pass in the JSON; an undefined value fails):
                     ncl_pass: |ncl_slope - compression_law_slope| <= 15 % of
                     |compression_law_slope|; fractal_pass: |fractal_d - 2.5| <= 0.15 over
@@ -77,6 +92,10 @@ Writes, unless --json-only, into RUN_DIR (or --out DIR), PNG at 150 dpi:
                      fits, so with the library's range this is its fitted line), and a line of
                      slope -2.5 (the paper's D) through the point 0.5 decade above that
                      centroid, offset so the two stay apart (paper Fig. 6)
+  fig8_break_rates.png  breaks per particle against d (log d) for the last stage and up to
+                     3 before it that have a breaks file, with a line ~ d^-0.5 (what keeps
+                     D = 2.5) and a flat one (D = 3) through the last stage's median rate;
+                     only when the last stage has its breaks file
   fig7_e_vsm.png     (a) e against V_sm* with the through-origin fit and R^2 (paper Fig. 7),
                      (b) e against the Z <= 5 volume fraction with its fit; stages before
                      breakage drawn hollow (not fitted)
@@ -132,6 +151,9 @@ D_TOLERANCE = 0.15
 D_MIN_DECADES = 1.0
 EVSM_MIN_R2 = 0.95
 PSD_INTERMEDIATE = 4
+RATE_MIN_POPULATION = 20  # sizes with fewer particles at a stage's start: no break rate shown
+RATE_STAGES = 4  # Fig. 8: the last stage and up to 3 before it
+SIZE_MATCH = 1e-6  # a break's d_e belongs to a PSD size within this relative difference
 
 JSON_KEYS = ["ncl_slope", "compression_law_slope", "ncl_points", "ncl_r2", "ncl_p_min",
              "ncl_p_max", "ncl_stages", "yield_p", "yield_stage", "weibull_modulus", "b",
@@ -140,7 +162,7 @@ JSON_KEYS = ["ncl_slope", "compression_law_slope", "ncl_points", "ncl_r2", "ncl_
              "particles_start", "particles_end", "breaks", "d_min_end", "d_max_end",
              "size_span", "wall_s", "stages", "p_start", "p_end", "e_start", "e_end",
              "v_overlap_star_end", "e_end_union", "unconverged_stages", "ncl_local_slopes",
-             "ncl_end_slope", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
+             "ncl_end_slope", "break_rates_last", "break_rates_unmatched", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
 
 
 class RunDirError(Exception):
@@ -226,6 +248,25 @@ def read_psd(path):
     if np.any(np.diff(psd["diameter"]) <= 0):
         raise RunDirError(f"{path}: column diameter: not strictly ascending")
     return psd
+
+
+def breaks_path(run_dir, stage):
+    return os.path.join(run_dir, "breaks", f"stage-{int(stage):03d}.csv")
+
+
+def read_break_sizes(path):
+    """The parents' d_e of a stage's breaks file (an empty array for a header alone), or
+    None when the file does not exist (runs written before it)."""
+    if not os.path.isfile(path):
+        return None
+    with open(path, newline="") as f:
+        rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
+    if len(rows) == 1 and "d_e" in [h.strip() for h in rows[0]]:
+        return np.zeros(0)
+    _, table = read_table(path, ["d_e"], what=" (the breaks of a stage)")
+    if np.any(table["d_e"] <= 0):
+        raise RunDirError(f"{path}: column d_e: must be > 0")
+    return table["d_e"]
 
 
 def minimal_toml_value(text, table, key):
@@ -338,6 +379,24 @@ def fractal_range(psd, decades):
     return d_hi * 10.0 ** -decades, d_hi
 
 
+def break_rates(start_psd, d_e):
+    """Breaks per particle by size: {"diameter", "particles", "breaks", "rate"} arrays over
+    the sizes of start_psd with >= RATE_MIN_POPULATION particles, "unmatched", the breaks
+    whose d_e is none of start_psd's sizes, and "total", all the breaks."""
+    d, n = start_psd["diameter"], start_psd["count"]
+    counts = np.zeros(d.size)
+    unmatched = 0
+    if d_e.size:
+        log_d = np.log(d)
+        nearest = np.abs(np.log(d_e)[:, None] - log_d[None, :]).argmin(axis=1)
+        matched = np.abs(d_e / d[nearest] - 1) <= SIZE_MATCH
+        np.add.at(counts, nearest[matched], 1)
+        unmatched = int((~matched).sum())
+    keep = n >= RATE_MIN_POPULATION
+    return {"diameter": d[keep], "particles": n[keep], "breaks": counts[keep],
+            "rate": counts[keep] / n[keep], "unmatched": unmatched, "total": int(d_e.size)}
+
+
 def points_in(psd, d_range):
     d, n = psd["diameter"], psd["number_larger"]
     lo, hi = d_range
@@ -392,6 +451,18 @@ def analyse(run_dir):
     # where it is heading (the compression law is the NCL's, the line after the yield bend).
     r["ncl_local_slopes"] = local_slopes(p[ncl], e[ncl])
     r["ncl_end_slope"] = r["ncl_local_slopes"][-1] if r["ncl_local_slopes"] else math.nan
+
+    # Breaks by size at the last stage (the population: the PSD of the stage before).
+    r["break_rates_last"], r["break_rates_unmatched"] = None, None
+    rates = {}
+    if last >= 1:
+        d_e = read_break_sizes(breaks_path(run_dir, stage[last]))
+        if d_e is not None:
+            rates[last] = break_rates(read_psd(psd_path(run_dir, stage[last - 1])), d_e)
+            b = rates[last]
+            r["break_rates_last"] = [[float(x), int(n), int(k)] for x, n, k in
+                                     zip(b["diameter"], b["particles"], b["breaks"])]
+            r["break_rates_unmatched"] = b["unmatched"]
 
     # Fractal dimension (the library's, last stage) and its check on the PSD.
     r["fractal_d"] = float(states["fractal_d"][last])
@@ -476,7 +547,7 @@ def analyse(run_dir):
                              and r["fractal_fit_decades"] >= D_MIN_DECADES)
     r["evsm_pass"] = bool(finite(r["evsm_r2"]) and r["evsm_r2"] >= EVSM_MIN_R2)
     r["warnings"] = warnings
-    context = {"states": states, "ncl": ncl, "fits": fits, "broken": broken, "last_psd": last_psd,
+    context = {"rates": rates, "states": states, "ncl": ncl, "fits": fits, "broken": broken, "last_psd": last_psd,
                "d_range": d_range, "unconverged": unconverged}
     return r, context
 
@@ -531,6 +602,16 @@ def load_psds(run_dir, ctx):
     last = len(stage) - 1
     ctx["psds"] = {k: ctx["last_psd"] if k == last else read_psd(psd_path(run_dir, stage[k]))
                    for k in psd_stages(ctx["states"]["breaks"])}
+    # Fig. 8's earlier stages (the last one's rates come from analyse()).
+    if last in ctx["rates"]:
+        for k in range(last - 1, max(0, last - RATE_STAGES + 1) - 1, -1):
+            d_e = read_break_sizes(breaks_path(run_dir, stage[k])) if k >= 1 else None
+            if d_e is not None and d_e.size:
+                ctx["rates"][k] = break_rates(read_psd(psd_path(run_dir, stage[k - 1])), d_e)
+
+
+def last_stage_index(states):
+    return len(states["stage"]) - 1
 
 
 def figures(r, ctx, out_dir):
@@ -762,6 +843,44 @@ def figures(r, ctx, out_dir):
     fig.tight_layout()
     save(fig, "fig7_e_vsm.png")
 
+    # ---- Fig. 8: breaks per particle by size.
+    rates = ctx["rates"]
+    if last_stage_index(states) in rates:
+        fig, ax = plt.subplots(figsize=(7.5, 5))
+        shown = sorted(rates)
+        all_d, all_rate = [], []
+        for idx, k in enumerate(shown):
+            b = rates[k]
+            ok = b["rate"] > 0
+            colour = f"C{idx}" if k != shown[-1] else "k"
+            ax.plot(b["diameter"][ok] * 1e3, b["rate"][ok], "o-", color=colour, ms=5, lw=1,
+                    label=f"stage {int(stage[k])} ({p[k - 1] * 1e-6:.3g} → {p[k] * 1e-6:.3g} "
+                          f"MPa), {b['total']:,} breaks")
+            all_d += list(b["diameter"][ok] * 1e3)
+            all_rate += list(b["rate"][ok])
+        b = rates[shown[-1]]
+        ok = b["rate"] > 0
+        if ok.sum() >= 2:
+            d_ref = math.exp(np.log(b["diameter"][ok] * 1e3).mean())
+            r_ref = float(np.median(b["rate"][ok]))
+            xs = np.array([min(all_d), max(all_d)])
+            ax.plot(xs, r_ref * (xs / d_ref) ** -0.5, "--", color="C3", lw=1.3,
+                    label="∝ d^−0.5: what keeps a D = 2.5 PSD's shape")
+            ax.plot(xs, [r_ref, r_ref], ":", color="0.4", lw=1.3,
+                    label="flat: equal mass per size (D = 3)")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        log_axis(ax.xaxis, min(all_d), max(all_d))
+        log_axis(ax.yaxis, min(all_rate), max(all_rate))
+        ax.grid(True, which="both", alpha=0.25)
+        ax.set_xlabel(f"particle size d [mm] (log scale): the size at the stage's start")
+        ax.set_ylabel("breaks in the stage per particle present at its start")
+        ax.set_title(f"Breakage by size (sizes with ≥ {RATE_MIN_POPULATION} particles)",
+                     fontsize=10)
+        ax.legend(loc="lower left", framealpha=0.9, fontsize=8)
+        fig.tight_layout()
+        save(fig, "fig8_break_rates.png")
+
 
 # ---------------------------------------------------------------- validation.md
 
@@ -819,13 +938,28 @@ def validation_text(run_dir, r):
               "## Fractal dimension (Fig. 6)", "", "![N(L > d) against d](fig6_fractal.png)", "",
               "## Voids ratio against the smallest particles (Fig. 7)", "",
               "![e against V_sm*](fig7_e_vsm.png)", "",
-              "## All values (validation.json)", ""]
+              ]
+    if r["break_rates_last"] is not None:
+        rows = [(f"{d * 1e3:.4g}", f"{n:,}", f"{k:,}", f"{k / n:.3f}")
+                for d, n, k in r["break_rates_last"]]
+        lines += ["## Breakage by size, last stage (Fig. 8)", "",
+                  "Breaks during the last stage per particle present at its start (sizes with "
+                  f"≥ {RATE_MIN_POPULATION} particles; {r['break_rates_unmatched']:,} breaks of "
+                  "sizes absent at the start are not in the table). A PSD that keeps the shape "
+                  "of dimension D needs a rate ~ d^-(3-D): d^-0.5 for D = 2.5; a rate equal at "
+                  "every size keeps equal mass per size, D = 3.", "",
+                  md_table(["d [mm]", "particles at the start", "breaks", "breaks per particle"],
+                           rows, align="rrrr"), "",
+                  "![breaks per particle by size](fig8_break_rates.png)", ""]
+    lines += ["## All values (validation.json)", ""]
     rows = []
     for k in JSON_KEYS:
         if k == "warnings":
             continue
         v = r.get(k)
-        if isinstance(v, list):
+        if k == "break_rates_last":
+            text = (f"{len(v)} sizes (table above)" if v is not None else "-")
+        elif isinstance(v, list):
             text = ", ".join(str(x) for x in v) if v else "none"
         elif v is None:
             text = "-"

@@ -210,6 +210,63 @@ class CrushingValidationTest(unittest.TestCase):
         with open(os.path.join(out, "validation.json")) as f:
             self.assertEqual(json.loads(f.read()), r)
 
+    def write_breaks(self, stage, d_e):
+        os.makedirs(os.path.join(self.dir, "breaks"), exist_ok=True)
+        with open(os.path.join(self.dir, "breaks", f"stage-{stage:03d}.csv"), "w") as f:
+            f.write("step,id,kind,splits,d_e,q\n")
+            for k, d in enumerate(d_e):
+                f.write(f"{1000 + k},{k},sphere,0,{d!r},1e8\n")
+
+    def test_break_rates_by_size(self):
+        """Breaks of the last stage per particle of the stage before, by size."""
+        make_run(self.dir)
+        start = psd_rows(STAGES - 2)  # D0 (200) and D0 RATIO^j (200 2^(j-1)), j = 1..9
+        self.assertEqual(start[-1], (D0, N0))
+        d1 = D0 * RATIO
+        # 50 breaks of the 200 remnants, 300 of the 200 of size d1 (fragments born in the
+        # stage break again), 2 of a size not present at the start, rounding tolerated.
+        self.write_breaks(STAGES - 1, [D0] * 50 + [d1 * (1 + 1e-9)] * 300 + [D0 / 2] * 2)
+        self.write_breaks(STAGES - 2, [])  # header only: no breaks, not drawn
+        code, out, err = run_main([self.dir])
+        self.assertEqual(code, 0, err)
+        r = last_json(out)
+        rates = {round(d / D0, 9): (n, k) for d, n, k in r["break_rates_last"]}
+        self.assertEqual(len(rates), 10)
+        self.assertEqual(rates[1.0], (N0, 50))
+        self.assertEqual(rates[round(RATIO, 9)], (N0, 300))
+        self.assertEqual(rates[round(RATIO ** 9, 9)], (N0 * 2 ** 8, 0))
+        self.assertEqual(r["break_rates_unmatched"], 2)
+        self.assertTrue(os.path.isfile(os.path.join(self.dir, "fig8_break_rates.png")))
+        with open(os.path.join(self.dir, "validation.md")) as f:
+            md = f.read()
+        self.assertIn("| 2 | 200 | 50 | 0.250 |", md)
+        self.assertIn("| 200 | 300 | 1.500 |", md)
+        self.assertIn("2 breaks of sizes absent at the start", md)
+
+    def test_break_rates_leave_out_sizes_with_few_particles(self):
+        make_run(self.dir, stages=7)  # the last stage's start: 795 of D0, 10 of D0 2^(-1/3)
+        self.write_breaks(6, [D0] * 3 + [D0 * 2 ** (-1 / 3)] * 5)
+        r = last_json(run_main([self.dir, "--json-only"])[1])
+        self.assertEqual(r["break_rates_last"], [[D0, 795, 3]])
+        self.assertEqual(r["break_rates_unmatched"], 0)
+
+    def test_without_breaks_files_no_rates_and_no_fig8(self):
+        make_run(self.dir)
+        code, out, err = run_main([self.dir])
+        self.assertEqual(code, 0, err)
+        r = last_json(out)
+        self.assertIsNone(r["break_rates_last"])
+        self.assertIsNone(r["break_rates_unmatched"])
+        self.assertFalse(os.path.exists(os.path.join(self.dir, "fig8_break_rates.png")))
+
+    def test_bad_break_size_exits_2(self):
+        make_run(self.dir)
+        self.write_breaks(STAGES - 1, [D0, -1.0])
+        code, out, err = run_main([self.dir, "--json-only"])
+        self.assertEqual(code, 2)
+        self.assertIn("stage-012.csv: column d_e: must be > 0", err)
+        self.assertEqual(out, "")
+
     def test_json_only_writes_nothing(self):
         make_run(self.dir)
         before = sorted(os.listdir(self.dir))
