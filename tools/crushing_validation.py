@@ -70,8 +70,12 @@ Rules (also in docs/validation.md, "How the figures are made"):
                     counted apart (unmatched). A fractal PSD of dimension D that keeps its
                     shape needs B_k = 2 B_(k-1) breaks per class and so a rate ~ d^-(3-D):
                     d^-0.5 for D = 2.5; a rate equal at every size keeps D = 3 (equal mass
-                    per size). break_rates_last = [[d, particles, breaks], ...] of the last
-                    stage, break_rates_unmatched its unmatched breaks (null without the file).
+                    per size). break_rates_last = [[d, particles, breaks(, chain)], ...] of
+                    the last stage, break_rates_unmatched its unmatched breaks, breaks_last
+                    all its breaks (null without the file). With the file's id and parent
+                    columns: chain = the breaks of fragments whose parent broke in the same
+                    stage (a chain down one lineage), chain_breaks_last their total (null
+                    without the columns).
   Checks (PASS/FAIL in validation.md and *_pass in the JSON; an undefined value fails):
                     ncl_pass: |ncl_slope - compression_law_slope| <= 15 % of
                     |compression_law_slope|; fractal_pass: |fractal_d - 2.5| <= 0.15 over
@@ -162,7 +166,8 @@ JSON_KEYS = ["ncl_slope", "compression_law_slope", "ncl_points", "ncl_r2", "ncl_
              "particles_start", "particles_end", "breaks", "d_min_end", "d_max_end",
              "size_span", "wall_s", "stages", "p_start", "p_end", "e_start", "e_end",
              "v_overlap_star_end", "e_end_union", "unconverged_stages", "ncl_local_slopes",
-             "ncl_end_slope", "break_rates_last", "break_rates_unmatched", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
+             "ncl_end_slope", "break_rates_last", "break_rates_unmatched", "breaks_last",
+             "chain_breaks_last", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
 
 
 class RunDirError(Exception):
@@ -254,19 +259,36 @@ def breaks_path(run_dir, stage):
     return os.path.join(run_dir, "breaks", f"stage-{int(stage):03d}.csv")
 
 
-def read_break_sizes(path):
-    """The parents' d_e of a stage's breaks file (an empty array for a header alone), or
-    None when the file does not exist (runs written before it)."""
+def read_breaks(path):
+    """A stage's breaks file -> {"d_e": float array, "chain": bool array or None}, or None
+    when the file does not exist (runs written before it). chain[i]: break i is of a fragment
+    whose parent broke in the same stage (its parent's id is one of the file's ids); None
+    when the file has no id and parent columns (written before them). A header alone: no
+    breaks."""
     if not os.path.isfile(path):
         return None
     with open(path, newline="") as f:
         rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
-    if len(rows) == 1 and "d_e" in [h.strip() for h in rows[0]]:
-        return np.zeros(0)
+    header = [h.strip() for h in rows[0]] if rows else []
+    if len(rows) == 1 and "d_e" in header:
+        return {"d_e": np.zeros(0), "chain": np.zeros(0, bool) if "parent" in header else None}
     _, table = read_table(path, ["d_e"], what=" (the breaks of a stage)")
     if np.any(table["d_e"] <= 0):
         raise RunDirError(f"{path}: column d_e: must be > 0")
-    return table["d_e"]
+    chain = None
+    if "id" in header and "parent" in header:
+        # Ids are 64-bit integers (a clump's has the top bit set): read as text, not floats.
+        ki, kp = header.index("id"), header.index("parent")
+        ids, parents = [], []
+        for line, r in enumerate(rows[1:], start=2):
+            try:
+                ids.append(int(r[ki]))
+                parents.append(int(r[kp]))
+            except (ValueError, IndexError):
+                raise RunDirError(f"{path}: line {line}: id or parent is not an integer")
+        known = set(ids)
+        chain = np.array([q in known for q in parents], bool)
+    return {"d_e": table["d_e"], "chain": chain}
 
 
 def minimal_toml_value(text, table, key):
@@ -379,22 +401,30 @@ def fractal_range(psd, decades):
     return d_hi * 10.0 ** -decades, d_hi
 
 
-def break_rates(start_psd, d_e):
-    """Breaks per particle by size: {"diameter", "particles", "breaks", "rate"} arrays over
-    the sizes of start_psd with >= RATE_MIN_POPULATION particles, "unmatched", the breaks
-    whose d_e is none of start_psd's sizes, and "total", all the breaks."""
+def break_rates(start_psd, breaks):
+    """Breaks per particle by size: {"diameter", "particles", "breaks", "rate", "chain"}
+    arrays over the sizes of start_psd with >= RATE_MIN_POPULATION particles ("chain": of
+    those breaks, the fragments of the stage's own breaks; None without the columns),
+    "unmatched", the breaks whose d_e is none of start_psd's sizes, "total", all the breaks,
+    and "chain_total", the chain breaks among all (None without the columns)."""
     d, n = start_psd["diameter"], start_psd["count"]
+    d_e, chain = breaks["d_e"], breaks["chain"]
     counts = np.zeros(d.size)
+    chains = np.zeros(d.size)
     unmatched = 0
     if d_e.size:
         log_d = np.log(d)
         nearest = np.abs(np.log(d_e)[:, None] - log_d[None, :]).argmin(axis=1)
         matched = np.abs(d_e / d[nearest] - 1) <= SIZE_MATCH
         np.add.at(counts, nearest[matched], 1)
+        if chain is not None:
+            np.add.at(chains, nearest[matched & chain], 1)
         unmatched = int((~matched).sum())
     keep = n >= RATE_MIN_POPULATION
     return {"diameter": d[keep], "particles": n[keep], "breaks": counts[keep],
-            "rate": counts[keep] / n[keep], "unmatched": unmatched, "total": int(d_e.size)}
+            "rate": counts[keep] / n[keep], "chain": chains[keep] if chain is not None else None,
+            "unmatched": unmatched, "total": int(d_e.size),
+            "chain_total": int(chain.sum()) if chain is not None else None}
 
 
 def points_in(psd, d_range):
@@ -454,15 +484,21 @@ def analyse(run_dir):
 
     # Breaks by size at the last stage (the population: the PSD of the stage before).
     r["break_rates_last"], r["break_rates_unmatched"] = None, None
+    r["chain_breaks_last"], r["breaks_last"] = None, None
     rates = {}
     if last >= 1:
-        d_e = read_break_sizes(breaks_path(run_dir, stage[last]))
-        if d_e is not None:
-            rates[last] = break_rates(read_psd(psd_path(run_dir, stage[last - 1])), d_e)
+        found = read_breaks(breaks_path(run_dir, stage[last]))
+        if found is not None:
+            rates[last] = break_rates(read_psd(psd_path(run_dir, stage[last - 1])), found)
             b = rates[last]
-            r["break_rates_last"] = [[float(x), int(n), int(k)] for x, n, k in
-                                     zip(b["diameter"], b["particles"], b["breaks"])]
+            chain = b["chain"] if b["chain"] is not None else [None] * b["diameter"].size
+            r["break_rates_last"] = [[float(x), int(n), int(k)] + ([int(c)] if c is not None
+                                                                   else [])
+                                     for x, n, k, c in zip(b["diameter"], b["particles"],
+                                                           b["breaks"], chain)]
             r["break_rates_unmatched"] = b["unmatched"]
+            r["breaks_last"] = b["total"]
+            r["chain_breaks_last"] = b["chain_total"]
 
     # Fractal dimension (the library's, last stage) and its check on the PSD.
     r["fractal_d"] = float(states["fractal_d"][last])
@@ -605,9 +641,9 @@ def load_psds(run_dir, ctx):
     # Fig. 8's earlier stages (the last one's rates come from analyse()).
     if last in ctx["rates"]:
         for k in range(last - 1, max(0, last - RATE_STAGES + 1) - 1, -1):
-            d_e = read_break_sizes(breaks_path(run_dir, stage[k])) if k >= 1 else None
-            if d_e is not None and d_e.size:
-                ctx["rates"][k] = break_rates(read_psd(psd_path(run_dir, stage[k - 1])), d_e)
+            found = read_breaks(breaks_path(run_dir, stage[k])) if k >= 1 else None
+            if found is not None and found["d_e"].size:
+                ctx["rates"][k] = break_rates(read_psd(psd_path(run_dir, stage[k - 1])), found)
 
 
 def last_stage_index(states):
@@ -940,16 +976,24 @@ def validation_text(run_dir, r):
               "![e against V_sm*](fig7_e_vsm.png)", "",
               ]
     if r["break_rates_last"] is not None:
-        rows = [(f"{d * 1e3:.4g}", f"{n:,}", f"{k:,}", f"{k / n:.3f}")
-                for d, n, k in r["break_rates_last"]]
+        with_chain = r["chain_breaks_last"] is not None
+        rows = [(f"{row[0] * 1e3:.4g}", f"{row[1]:,}", f"{row[2]:,}", f"{row[2] / row[1]:.3f}")
+                + ((f"{row[3]:,} ({row[3] / row[2]:.0%})" if row[2] else "0",)
+                   if with_chain else ())
+                for row in r["break_rates_last"]]
+        chain_text = (f" {r['chain_breaks_last']:,} of the stage's {r['breaks_last']:,} breaks "
+                      f"({r['chain_breaks_last'] / max(r['breaks_last'], 1):.0%}) are of "
+                      "fragments born in the stage (their parent broke in it too): chains of "
+                      "breaks down one lineage." if with_chain else "")
         lines += ["## Breakage by size, last stage (Fig. 8)", "",
                   "Breaks during the last stage per particle present at its start (sizes with "
                   f"≥ {RATE_MIN_POPULATION} particles; {r['break_rates_unmatched']:,} breaks of "
                   "sizes absent at the start are not in the table). A PSD that keeps the shape "
                   "of dimension D needs a rate ~ d^-(3-D): d^-0.5 for D = 2.5; a rate equal at "
-                  "every size keeps equal mass per size, D = 3.", "",
-                  md_table(["d [mm]", "particles at the start", "breaks", "breaks per particle"],
-                           rows, align="rrrr"), "",
+                  "every size keeps equal mass per size, D = 3." + chain_text, "",
+                  md_table(["d [mm]", "particles at the start", "breaks", "breaks per particle"]
+                           + (["of them fragments of the stage"] if with_chain else []),
+                           rows, align="rrrrr" if with_chain else "rrrr"), "",
                   "![breaks per particle by size](fig8_break_rates.png)", ""]
     lines += ["## All values (validation.json)", ""]
     rows = []

@@ -236,12 +236,40 @@ class CrushingValidationTest(unittest.TestCase):
         self.assertEqual(rates[round(RATIO, 9)], (N0, 300))
         self.assertEqual(rates[round(RATIO ** 9, 9)], (N0 * 2 ** 8, 0))
         self.assertEqual(r["break_rates_unmatched"], 2)
+        self.assertEqual(r["breaks_last"], 352)
+        self.assertIsNone(r["chain_breaks_last"])  # no id and parent columns
         self.assertTrue(os.path.isfile(os.path.join(self.dir, "fig8_break_rates.png")))
         with open(os.path.join(self.dir, "validation.md")) as f:
             md = f.read()
         self.assertIn("| 2 | 200 | 50 | 0.250 |", md)
         self.assertIn("| 200 | 300 | 1.500 |", md)
         self.assertIn("2 breaks of sizes absent at the start", md)
+
+    def test_chains_of_breaks_from_the_parent_column(self):
+        """A break whose parent broke in the same stage is a chain break; 64-bit ids."""
+        make_run(self.dir)
+        d1, d2 = D0 * RATIO, D0 * RATIO ** 2
+        top = 1 << 63  # a clump's strength id has the top bit set
+        rows = [(top + 1, -1, D0), (top + 2, top + 1, d1), (top + 3, top + 2, d2),
+                (top + 4, top + 99, d1)]  # top + 99 broke in an earlier stage
+        os.makedirs(os.path.join(self.dir, "breaks"), exist_ok=True)
+        with open(os.path.join(self.dir, "breaks", f"stage-{STAGES - 1:03d}.csv"), "w") as f:
+            f.write("step,id,kind,splits,d_e,q,parent\n")
+            for k, (i, parent, d) in enumerate(rows):
+                f.write(f"{1000 + k},{i},clump,1,{d!r},1e8,{parent}\n")
+        code, out, err = run_main([self.dir])
+        self.assertEqual(code, 0, err)
+        r = last_json(out)
+        self.assertEqual(r["breaks_last"], 4)
+        self.assertEqual(r["chain_breaks_last"], 2)
+        rates = {round(row[0] / D0, 9): row[1:] for row in r["break_rates_last"]}
+        self.assertEqual(rates[1.0], [N0, 1, 0])
+        self.assertEqual(rates[round(RATIO, 9)], [N0, 2, 1])
+        self.assertEqual(rates[round(RATIO ** 2, 9)], [2 * N0, 1, 1])
+        with open(os.path.join(self.dir, "validation.md")) as f:
+            md = f.read()
+        self.assertIn("2 of the stage's 4 breaks (50%) are of fragments born in the stage", md)
+        self.assertIn("| 200 | 2 | 0.010 | 1 (50%) |", md)
 
     def test_break_rates_leave_out_sizes_with_few_particles(self):
         make_run(self.dir, stages=7)  # the last stage's start: 795 of D0, 10 of D0 2^(-1/3)

@@ -150,6 +150,11 @@ CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSetti
       r.contacts = stresses[b.body].contacts;
       r.max_force = largest[b.body];
       r.releasing = !b.clump && in_release[b.slot] != 0;
+      if (b.clump && cl.parent[b.slot] != state::ClumpStore::no_parent) {
+        r.parent = strength_id_of_clump(cl.parent[b.slot]);
+      } else if (!b.clump && p.parent[b.slot] != state::ParticleStore::no_parent) {
+        r.parent = strength_id_of_sphere(p.parent[b.slot]);
+      }
     }
     auto body_diameter = [&](std::uint32_t e) {
       return p.clump[e] == state::ParticleStore::no_clump ? 2 * p.radius[e]

@@ -1144,12 +1144,16 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       io::write_file_atomically(
           dir / "breaks" / fmt::format("stage-{:03d}.csv", s.stage), [&](std::ostream& out) {
             out << "step,id,kind,splits,d_e,q,stress_ratio,contacts,pair_contacts,max_force,"
-                   "max_force_ratio,largest_neighbour,releasing\n";
+                   "max_force_ratio,largest_neighbour,releasing,parent\n";
             for (const auto& [step, r] : broke) {
-              out << fmt::format("{},{},{},{},{:.9e},{:.9e},{:.6f},{},{},{:.9e},{:.6f},{:.6f},{}\n",
-                                 step, r.id, r.clump ? "clump" : "sphere", r.splits, r.diameter,
-                                 r.q, r.stress_ratio, r.contacts, r.pair_contacts, r.max_force,
-                                 r.max_force_ratio, r.largest_neighbour, r.releasing ? 1 : 0);
+              const std::string parent = r.parent == BreakRecord::no_parent
+                                             ? std::string("-1")
+                                             : std::to_string(r.parent);
+              out << fmt::format(
+                  "{},{},{},{},{:.9e},{:.9e},{:.6f},{},{},{:.9e},{:.6f},{:.6f},{},{}\n", step,
+                  r.id, r.clump ? "clump" : "sphere", r.splits, r.diameter, r.q, r.stress_ratio,
+                  r.contacts, r.pair_contacts, r.max_force, r.max_force_ratio,
+                  r.largest_neighbour, r.releasing ? 1 : 0, parent);
             }
           });
     }

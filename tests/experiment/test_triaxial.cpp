@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -399,20 +400,35 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
 
   // breaks/stage-NNN.csv: one row per break, as many as states.csv counts, each at or over
   // its strength, with its lineage, contacts and place in the force network.
+  // A fragment's parent is a body that broke at an earlier check, one split before.
   double listed = 0;
+  std::map<std::string, std::pair<long, int>> broken;  // id -> (step, splits)
+  std::size_t with_parent = 0;
   for (int stage = 0; stage < 3; ++stage) {
     std::istringstream rows(crushdem::test::read_text(
         dir / "whole/out/breaks" / ("stage-00" + std::to_string(stage) + ".csv")));
     std::getline(rows, line);
     EXPECT_EQ(line,
               "step,id,kind,splits,d_e,q,stress_ratio,contacts,pair_contacts,max_force,"
-              "max_force_ratio,largest_neighbour,releasing");
+              "max_force_ratio,largest_neighbour,releasing,parent");
     while (std::getline(rows, line)) {
       std::istringstream r(line);
-      std::vector<std::string> f(13);
+      std::vector<std::string> f(14);
       for (auto& x : f) {
         std::getline(r, x, ',');
       }
+      const long step = std::stol(f[0]);
+      const int splits = std::stoi(f[3]);
+      if (splits == 0) {
+        EXPECT_EQ(f[13], "-1") << line;
+      } else {
+        const auto parent = broken.find(f[13]);
+        ASSERT_NE(parent, broken.end()) << "parent never broke: " << line;
+        EXPECT_LT(parent->second.first, step) << line;
+        EXPECT_EQ(parent->second.second + 1, splits) << line;
+        ++with_parent;
+      }
+      broken[f[1]] = {step, splits};
       EXPECT_EQ(f[2], "sphere");
       const double d = std::stod(f[4]);
       EXPECT_NEAR(d, 2e-3 * std::pow(0.5, std::stod(f[3]) / 3), 1e-12)
@@ -426,6 +442,7 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
     }
   }
   EXPECT_EQ(listed, breaks);
+  EXPECT_GT(with_parent, 0U) << "some fragment should have broken again";
 
   fs::create_directories(dir / "from_stage_1");
   const auto a = run(dir / "from_stage_1", text, dir / "whole/out/checkpoints/stage-001.ckpt");

@@ -36,6 +36,10 @@ struct BreakRecord {
   double max_force_ratio = 0;       // max_force / the mean pair-contact force of the sample
   double largest_neighbour = 0;     // [-] d_e of its largest pair partner / its own d_e (0: none)
   bool releasing = false;  // a sphere whose birth overlap with its sibling is still released
+  // The strength id of the body it was split from (an original: none), so a chain of
+  // breaks down one lineage can be followed through the records.
+  static constexpr std::uint64_t no_parent = ~std::uint64_t{0};
+  std::uint64_t parent = no_parent;
 };
 
 struct CrushCheck {
