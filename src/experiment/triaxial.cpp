@@ -1146,14 +1146,13 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
             out << "step,id,kind,splits,d_e,q,stress_ratio,contacts,pair_contacts,max_force,"
                    "max_force_ratio,largest_neighbour,releasing,parent\n";
             for (const auto& [step, r] : broke) {
-              const std::string parent = r.parent == BreakRecord::no_parent
-                                             ? std::string("-1")
-                                             : std::to_string(r.parent);
+              const std::string parent =
+                  r.parent == BreakRecord::no_parent ? std::string("-1") : std::to_string(r.parent);
               out << fmt::format(
-                  "{},{},{},{},{:.9e},{:.9e},{:.6f},{},{},{:.9e},{:.6f},{:.6f},{},{}\n", step,
-                  r.id, r.clump ? "clump" : "sphere", r.splits, r.diameter, r.q, r.stress_ratio,
-                  r.contacts, r.pair_contacts, r.max_force, r.max_force_ratio,
-                  r.largest_neighbour, r.releasing ? 1 : 0, parent);
+                  "{},{},{},{},{:.9e},{:.9e},{:.6f},{},{},{:.9e},{:.6f},{:.6f},{},{}\n", step, r.id,
+                  r.clump ? "clump" : "sphere", r.splits, r.diameter, r.q, r.stress_ratio,
+                  r.contacts, r.pair_contacts, r.max_force, r.max_force_ratio, r.largest_neighbour,
+                  r.releasing ? 1 : 0, parent);
             }
           });
     }
