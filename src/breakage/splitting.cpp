@@ -1,9 +1,11 @@
 #include "crushdem/breakage/splitting.hpp"
 
+#include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <numbers>
 #include <string>
+#include <vector>
 
 #include "crushdem/core/error.hpp"
 
@@ -114,8 +116,147 @@ SphereSplit split_sphere(const SphereParent& parent, const Vec3& minor_direction
   return split;
 }
 
+namespace {
+
+// Points of the unit sphere on a Fibonacci lattice (nearly even spacing).
+const std::vector<Vec3>& unit_sphere_points() {
+  static const std::vector<Vec3> points = [] {
+    std::vector<Vec3> p;
+    const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
+    for (int k = 0; k < kInsidePoints; ++k) {
+      const double z = 1.0 - (2.0 * k + 1.0) / kInsidePoints;
+      const double rho = std::sqrt(std::max(0.0, 1.0 - z * z));
+      p.push_back({rho * std::cos(golden * k), rho * std::sin(golden * k), z});
+    }
+    return p;
+  }();
+  return points;
+}
+
+// The test points of inside_offset, in the frame of the scaled copy (the
+// template scaled by s about its centre of mass): the lattice points of its
+// sub-spheres that no other of its sub-spheres covers. Rigid, so computed once
+// per call, not per shift.
+std::vector<Vec3> exposed_points(std::span<const geometry::SubSphere> spheres) {
+  const double s = fragment_size_ratio;
+  std::vector<Vec3> points;
+  for (const auto& child : spheres) {
+    for (const Vec3& u : unit_sphere_points()) {
+      const Vec3 point = s * child.centre + s * child.radius * u;
+      bool exposed = true;
+      for (const auto& other : spheres) {
+        exposed =
+            exposed && (&other == &child || norm(point - s * other.centre) >= s * other.radius);
+      }
+      if (exposed) {
+        points.push_back(point);
+      }
+    }
+  }
+  return points;
+}
+
+// Where the union is concave: the circles where two sub-spheres' surfaces
+// cross, kCreasePoints points on each. A copy poking out through such a crease
+// does so in a thin ring the lattice can miss, so each crease point's radial
+// projection onto every sub-sphere of the moved copy is tested too.
+constexpr int kCreasePoints = 128;
+std::vector<Vec3> crease_points(std::span<const geometry::SubSphere> spheres) {
+  std::vector<Vec3> points;
+  for (std::size_t i = 0; i < spheres.size(); ++i) {
+    for (std::size_t j = i + 1; j < spheres.size(); ++j) {
+      const Vec3 d = spheres[j].centre - spheres[i].centre;
+      const double l = norm(d);
+      const double ri = spheres[i].radius, rj = spheres[j].radius;
+      if (l <= std::abs(ri - rj) || l >= ri + rj) {
+        continue;  // one inside the other, or apart: no crease
+      }
+      const double x = (l * l + ri * ri - rj * rj) / (2 * l);  // along d from centre i
+      const double rho = std::sqrt(std::max(0.0, ri * ri - x * x));
+      const Vec3 e = d * (1.0 / l);
+      const Vec3 helper = std::abs(e.x) < 0.9 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
+      const Vec3 u = unit(cross(e, helper));
+      const Vec3 v = cross(e, u);
+      for (int k = 0; k < kCreasePoints; ++k) {
+        const double t = 2 * std::numbers::pi * k / kCreasePoints;
+        points.push_back(spheres[i].centre + x * e + rho * (std::cos(t) * u + std::sin(t) * v));
+      }
+    }
+  }
+  return points;
+}
+
+// How far the scaled copy moved by `shift` reaches out of the union at most
+// ([template units], <= 0 when inside), over its test points; returns as soon
+// as it passes `stop_above`.
+double reach_outside(std::span<const geometry::SubSphere> spheres, const std::vector<Vec3>& exposed,
+                     const std::vector<Vec3>& creases, const Vec3& shift, double stop_above) {
+  const double s = fragment_size_ratio;
+  auto depth = [&](const Vec3& point) {  // distance outside the union (< 0: inside)
+    double d = HUGE_VAL;
+    for (const auto& parent : spheres) {
+      d = std::min(d, norm(point - parent.centre) - parent.radius);
+    }
+    return d;
+  };
+  double worst = -HUGE_VAL;
+  for (const Vec3& p : exposed) {
+    worst = std::max(worst, depth(p + shift));
+    if (worst > stop_above) {
+      return worst;
+    }
+  }
+  for (const Vec3& q : creases) {
+    for (const auto& child : spheres) {
+      const Vec3 centre = s * child.centre + shift;
+      const Vec3 to = q - centre;
+      const double l = norm(to);
+      if (l == 0) {
+        continue;
+      }
+      const Vec3 point = centre + (s * child.radius / l) * to;
+      bool covered = false;  // inside another sub-sphere of the copy: not its surface
+      for (const auto& other : spheres) {
+        covered = covered ||
+                  (&other != &child && norm(point - (s * other.centre + shift)) < s * other.radius);
+      }
+      if (!covered) {
+        worst = std::max(worst, depth(point));
+        if (worst > stop_above) {
+          return worst;
+        }
+      }
+    }
+  }
+  return worst;
+}
+
+}  // namespace
+
+double inside_offset(const geometry::ShapeTemplate& shape, const Vec3& n) {
+  const auto& spheres = shape.spheres();
+  const double tolerance = 1e-9 * shape.bounding_radius();
+  const std::vector<Vec3> exposed = exposed_points(spheres);
+  const std::vector<Vec3> creases = crease_points(spheres);
+  auto fits = [&](double a) {
+    return reach_outside(spheres, exposed, creases, a * n, tolerance) <= tolerance &&
+           reach_outside(spheres, exposed, creases, -a * n, tolerance) <= tolerance;
+  };
+  double hi = shape.bounding_radius() * (1.0 - fragment_size_ratio);
+  if (fits(hi)) {
+    return hi;
+  }
+  double lo = 0;
+  for (int k = 0; k < 40; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (fits(mid) ? lo : hi) = mid;
+  }
+  return lo;
+}
+
 ClumpSplit split_clump(std::span<const geometry::ShapeTemplate> shapes,
-                       const state::ClumpInit& parent, const Vec3& minor_direction) {
+                       const state::ClumpInit& parent, const Vec3& minor_direction,
+                       ClumpPlacement placement) {
   assert(parent.shape < shapes.size() && parent.diameter > 0 && parent.density > 0);
   const auto& shape = shapes[parent.shape];
   const Quaternion q = parent.orientation.normalized();
@@ -140,10 +281,14 @@ ClumpSplit split_clump(std::span<const geometry::ShapeTemplate> shapes,
       f.orientation = (q * quaternion_from_matrix(cycle.fragments[k].rotation)).normalized();
     }
   } else {
-    // Same shape, same orientation, half volume; a = R (1 - 2^(-1/3)) keeps
-    // each child's bounding sphere inside the parent's.
-    const double bounding = shape.bounding_radius() * scale;
-    const Vec3 d = unit(minor_direction) * (bounding * (1.0 - fragment_size_ratio));
+    // Same shape, same orientation, half volume: inside the parent (the largest
+    // offset along n that keeps both children in its union), or with each
+    // child's bounding sphere inside the parent's, a = R (1 - 2^(-1/3)).
+    const Vec3 n = unit(minor_direction);
+    const double a = placement == ClumpPlacement::inside
+                         ? inside_offset(shape, q.rotate_inverse(n)) * scale
+                         : shape.bounding_radius() * scale * (1.0 - fragment_size_ratio);
+    const Vec3 d = n * a;
     offsets = {d, -d};
     for (auto& f : split.fragments) {
       f.diameter = parent.diameter * fragment_size_ratio;

@@ -192,7 +192,8 @@ CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSetti
   for (const auto& b : broken) {
     const Vec3& minor = stresses[b.body].principal.directions[2];
     if (b.clump) {
-      const auto split = breakage::split_clump(cl.shapes, breakage::clump_parent(cl, b.slot), minor);
+      const auto split = breakage::split_clump(cl.shapes, breakage::clump_parent(cl, b.slot), minor,
+                                               settings.clump_placement);
       clumps.push_back({b.slot, split.fragments, largest[b.body]});
     } else {
       const std::uint32_t i = b.slot;

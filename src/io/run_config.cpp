@@ -677,7 +677,7 @@ void read_breakage(const toml::table& t, const std::string& file, RunConfig& c) 
   const Section s(t, "breakage", file,
                   {"weibull_modulus", "q0", "d_ref", "seed", "check", "check_interval", "overlap",
                    "release_steps", "push_force_factor", "push_steps", "max_breaks_per_check",
-                   "local_maxima_only", "min_contacts"});
+                   "local_maxima_only", "min_contacts", "clump_placement"});
   breakage::CrushingSettings b;
   s.number_into(b.weibull.modulus, "weibull_modulus", "a Weibull modulus > 0 [-]", positive);
   s.number_into(b.weibull.q0_ref, "q0", "a characteristic strength > 0 [Pa]", positive);
@@ -730,6 +730,18 @@ void read_breakage(const toml::table& t, const std::string& file, RunConfig& c) 
   }
   if (auto v = s.boolean("local_maxima_only")) {
     b.local_maxima_only = *v;
+  }
+  if (auto v = s.string("clump_placement", "\"inside\" or \"bounding_sphere\"")) {
+    if (*v == "inside") {
+      b.clump_placement = breakage::ClumpPlacement::inside;
+    } else if (*v == "bounding_sphere") {
+      b.clump_placement = breakage::ClumpPlacement::bounding_sphere;
+    } else {
+      s.fail("clump_placement", *s.find("clump_placement"),
+             "\"inside\" (a simple clump's fragments inside the parent's sub-spheres) or "
+             "\"bounding_sphere\" (inside its bounding sphere only: the rule before the eighth "
+             "session)");
+    }
   }
   if (auto v = s.integer("min_contacts", "a number of contacts, 1 to 1000",
                          [](std::int64_t k) { return k >= 1 && k <= 1000; })) {
@@ -848,6 +860,14 @@ std::uint64_t physics_hash(const RunConfig& c) {
         b.policy.push_steps > 0 ? fmt::format(" push_steps={}", b.policy.push_steps) : "",
         b.max_breaks_per_check, b.local_maxima_only ? " local_maxima" : "", b.min_contacts,
         b.check == breakage::CheckSchedule::equilibrium ? "equilibrium" : "interval");
+    // Only clump runs depend on it; written only for the new default, so that a
+    // clump checkpoint of an older binary resumes with clump_placement =
+    // "bounding_sphere", its rule, and sphere runs keep their hash.
+    const bool clumps = !c.particles.shapes.empty() || !c.particles.clump_file.empty() ||
+                        (c.triaxial && !c.triaxial->shapes.empty());
+    if (clumps && b.clump_placement == breakage::ClumpPlacement::inside) {
+      text += " clump_placement=inside";
+    }
   }
   return fnv1a(text);
 }

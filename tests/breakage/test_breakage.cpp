@@ -8,6 +8,8 @@
 #include <cstdint>
 #include <filesystem>
 #include <numbers>
+#include <random>
+#include <string>
 #include <vector>
 
 #include "crushdem/breakage/splitting.hpp"
@@ -210,7 +212,7 @@ struct ShapeSet {
   state::ClumpStore clumps;
   state::ParticleStore elements;
   ShapeSet() {
-    for (const char* name : {"sphere", "A", "C"}) {
+    for (const char* name : {"sphere", "A", "B", "C"}) {
       clumps.shapes.push_back(
           geometry::load_shape_template(shapes_dir / (std::string(name) + ".toml")));
     }
@@ -322,10 +324,96 @@ TEST(SplitClump, SimpleShapesSphereAC) {
       EXPECT_EQ(f.shape, parent.shape);
       EXPECT_EQ(f.orientation.w, parent.orientation.normalized().w);
     }
-    // Along n, at a = R (1 - 2^(-1/3)).
-    EXPECT_NEAR(dot(split.offset, n), bounding * (1 - std::cbrt(0.5)), 1e-15);
-    EXPECT_NEAR(norm(split.offset), bounding * (1 - std::cbrt(0.5)), 1e-15);
+    // Along n; for the sphere at a = R (1 - 2^(-1/3)), for the clumps no further
+    // (inside the parent: SplitClump.FragmentsLieInsideTheParent).
+    EXPECT_NEAR(dot(split.offset, n), norm(split.offset), 1e-15);
+    if (std::string(name) == "sphere") {
+      EXPECT_NEAR(norm(split.offset), bounding * (1 - std::cbrt(0.5)), 1e-15);
+    } else {
+      EXPECT_LE(norm(split.offset), bounding * (1 - std::cbrt(0.5)) * (1 + 1e-12));
+      EXPECT_GT(norm(split.offset), 0.2 * bounding * (1 - std::cbrt(0.5)));
+    }
+    // The rule before the eighth session: each child's bounding sphere touches the parent's.
+    const auto old_rule = split_clump(setup.clumps.shapes, parent, n,
+                                      crushdem::breakage::ClumpPlacement::bounding_sphere);
+    EXPECT_NEAR(norm(old_rule.offset), bounding * (1 - std::cbrt(0.5)), 1e-15);
   }
+}
+
+namespace {
+
+// How far a body's sub-spheres reach out of the union of another's [m]
+// (<= 0: inside), over 20,000 random points on the exposed parts of its spheres.
+double reach_out_of(const std::vector<crushdem::geometry::SubSphere>& body,
+                    const std::vector<crushdem::geometry::SubSphere>& container,
+                    std::mt19937& rng) {
+  std::normal_distribution<double> gauss;
+  double worst = -1;
+  for (int k = 0; k < 20000; ++k) {
+    const auto& s = body[static_cast<std::size_t>(k) % body.size()];
+    Vec3 u{gauss(rng), gauss(rng), gauss(rng)};
+    const Vec3 point = s.centre + s.radius * (u * (1.0 / norm(u)));
+    bool exposed = true;
+    for (const auto& other : body) {
+      exposed = exposed && (&other == &s || norm(point - other.centre) >= other.radius);
+    }
+    if (!exposed) {
+      continue;
+    }
+    double depth = HUGE_VAL;
+    for (const auto& c : container) {
+      depth = std::min(depth, norm(point - c.centre) - c.radius);
+    }
+    worst = std::max(worst, depth);
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST(SplitClump, FragmentsLieInsideTheParent) {
+  // Shapes A, B, C, in random orientations split along random directions: with
+  // the default placement every fragment lies inside the parent's union of
+  // sub-spheres (to the sampling of inside_offset: 1e-3 d_e here); with the
+  // bounding-sphere rule a split across the long axis reaches out of the parent
+  // by 5 % (A) and 9 % (B) of d_e, which the fragments push into the neighbours.
+  ShapeSet setup;
+  std::mt19937 rng(4);
+  std::normal_distribution<double> gauss;
+  for (const char* name : {"A", "B", "C"}) {
+    auto parent = make_parent(setup.index(name), 2e-3);
+    double worst_inside = -1;
+    double worst_old = -1;
+    for (int trial = 0; trial < 12; ++trial) {
+      parent.orientation = Quaternion{gauss(rng), gauss(rng), gauss(rng), gauss(rng)}.normalized();
+      const Vec3 n{gauss(rng), gauss(rng), gauss(rng)};
+      const auto parent_spheres = world_spheres(setup.clumps.shapes, parent);
+      const auto inside = split_clump(setup.clumps.shapes, parent, n);
+      const auto old_rule = split_clump(setup.clumps.shapes, parent, n,
+                                        crushdem::breakage::ClumpPlacement::bounding_sphere);
+      for (int k = 0; k < 2; ++k) {
+        worst_inside = std::max(
+            worst_inside, reach_out_of(world_spheres(setup.clumps.shapes, inside.fragments[k]),
+                                       parent_spheres, rng));
+        worst_old = std::max(worst_old,
+                             reach_out_of(world_spheres(setup.clumps.shapes, old_rule.fragments[k]),
+                                          parent_spheres, rng));
+      }
+      EXPECT_LE(norm(inside.offset), norm(old_rule.offset) * (1 + 1e-12));
+    }
+    EXPECT_LT(worst_inside / 2e-3, 1e-3) << name;
+    EXPECT_GT(worst_old / 2e-3, 0.01) << name << ": the old rule should reach out";
+    testing::Test::RecordProperty(std::string("reach_out_old_") + name, std::to_string(worst_old));
+  }
+  // Across shape A's axis the inside offset is 0.58 of the bounding rule's (0.179 r
+  // against 0.310 r, r the sub-sphere radius: computed apart by bisection on 400 points).
+  const auto& a = setup.clumps.shapes[setup.index("A")];
+  EXPECT_NEAR(crushdem::breakage::inside_offset(a, {0, 1, 0}) /
+                  (a.bounding_radius() * (1 - std::cbrt(0.5))),
+              0.58, 0.02);
+  EXPECT_NEAR(crushdem::breakage::inside_offset(a, {1, 0, 0}) /
+                  (a.bounding_radius() * (1 - std::cbrt(0.5))),
+              1.0, 1e-12);
 }
 
 TEST(SplitClump, SphereTemplateMatchesSplitSphere) {

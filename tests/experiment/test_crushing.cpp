@@ -265,6 +265,33 @@ std::string error_of(const std::string& breakage, bool density_scaling = true) {
   return "";
 }
 
+std::uint64_t hash_of(const std::string& breakage, bool clumps) {
+  const fs::path dir = fs::path(CRUSHDEM_BINARY_DIR) / "test_crushing_config";
+  fs::create_directories(dir);
+  const fs::path file = dir / "h.toml";
+  const fs::path shape = fs::path(CRUSHDEM_SOURCE_DIR) / "examples" / "shapes" / "A.toml";
+  std::ofstream(file) << "[simulation]\ndensity_scaling = true\n[cell]\nradius = 0.005\n"
+                         "height = 0.02\n[sample]\ncount = 10\nd = 0.002\ndensity = 2650.0\n"
+                      << (clumps ? "shapes = [\"" + shape.string() + "\"]\n" : std::string())
+                      << "[protocol]\nstart_stress = 1e6\nend_stress = 1e7\nstages = 2\n"
+                         "[contact]\nlaw = \"hertz_mindlin\"\n[breakage]\n"
+                      << breakage;
+  return crushdem::io::read_run_config(file).physics_hash;
+}
+
+TEST(Crushing, ClumpPlacementIsPhysicsOfClumpRunsOnly) {
+  // A clump checkpoint refuses to resume under the other placement; a sphere run's
+  // hash does not see the key (its checkpoints from before the key still resume),
+  // and a clump run with "bounding_sphere" hashes as the binaries before the key did
+  // (nothing added for it).
+  const auto inside = std::string("clump_placement = \"inside\"\n");
+  const auto bounding = std::string("clump_placement = \"bounding_sphere\"\n");
+  EXPECT_EQ(hash_of("", false), hash_of(inside, false));
+  EXPECT_EQ(hash_of("", false), hash_of(bounding, false));
+  EXPECT_EQ(hash_of("", true), hash_of(inside, true));
+  EXPECT_NE(hash_of(inside, true), hash_of(bounding, true));
+}
+
 TEST(Crushing, BadBreakageConfigsAreRefusedByName) {
   EXPECT_EQ(error_of("weibull_modulus = 3.3\n"), "");
   EXPECT_NE(error_of("weibull_modulus = -1.0\n").find("breakage.weibull_modulus"), std::string::npos);
@@ -282,6 +309,11 @@ TEST(Crushing, BadBreakageConfigsAreRefusedByName) {
   const std::string local = error_of("local_maxima_only = 1\n");
   EXPECT_NE(local.find("breakage.local_maxima_only"), std::string::npos);
   EXPECT_NE(local.find("true or false"), std::string::npos);
+  EXPECT_EQ(error_of("clump_placement = \"bounding_sphere\"\n"), "");
+  const std::string placement = error_of("clump_placement = \"outside\"\n");
+  EXPECT_NE(placement.find("breakage.clump_placement"), std::string::npos);
+  EXPECT_NE(placement.find("outside"), std::string::npos);
+  EXPECT_NE(placement.find("\"inside\""), std::string::npos);
   const std::string scaling = error_of("seed = 4\n", false);
   EXPECT_NE(scaling.find("simulation.density_scaling"), std::string::npos);
 }

@@ -24,6 +24,18 @@ enum class FragmentOverlap {
   gradual,
 };
 
+// Where the two fragments of a simple clump (A, B, C) go (docs/breakage.md,
+// "Splitting"): both at x +- a n, n the minor principal stress direction.
+enum class ClumpPlacement {
+  // The largest a <= R (1 - 2^(-1/3)) for which both children lie inside the
+  // parent's union of sub-spheres: fragments born inside the parent, as spheres'.
+  inside,
+  // a = R (1 - 2^(-1/3)), R the bounding radius: the children's bounding spheres
+  // inside the parent's, but across a long axis the children reach out of the
+  // parent (up to 6 % of d_e for A, 10 % for B): the rule before the eighth session.
+  bounding_sphere,
+};
+
 struct FragmentPolicy {
   FragmentOverlap overlap = FragmentOverlap::gradual;  // breakage.overlap = "gradual" | "full"
   // [steps] forced release of the offset (gradual); 0: it is released only as
@@ -64,11 +76,13 @@ struct CrushingSettings {
   bool local_maxima_only = false;
   std::uint32_t min_contacts = 2;      // bodies with fewer contacts are not checked (breakage.min_contacts)
   FragmentPolicy policy;
+  ClumpPlacement clump_placement = ClumpPlacement::inside;  // breakage.clump_placement
 };
 
 // Throws InputError naming `source` and the key for an invalid value.
 void validate(const CrushingSettings& settings, const std::string& source);
 
 [[nodiscard]] const char* overlap_policy_name(FragmentOverlap overlap);
+[[nodiscard]] const char* clump_placement_name(ClumpPlacement placement);
 
 }  // namespace crushdem::breakage

@@ -10,9 +10,11 @@
 // surface from inside; their centres are 2 a = 0.4126 r apart, so they
 // overlap each other by 2 r_f - 2 a = (4 2^(-1/3) - 2) r = 1.1748 r.
 // Simple clumps: two bodies of the same shape at d_e 2^(-1/3), same
-// orientation, centres of mass at x +- a n with a = R (1 - 2^(-1/3)), R the
-// parent's bounding radius: each child's bounding sphere (radius
-// R 2^(-1/3)) touches the parent's bounding sphere from inside.
+// orientation, centres of mass at x +- a n. ClumpPlacement::inside (default):
+// the largest a <= R (1 - 2^(-1/3)) (R the parent's bounding radius) with both
+// children inside the parent's union of sub-spheres (inside_offset);
+// bounding_sphere: a = R (1 - 2^(-1/3)), each child's bounding sphere (radius
+// R 2^(-1/3)) touching the parent's bounding sphere from inside.
 // Cycle shapes (clump D, ShapeTemplate::cycle() set): the two fragments of the
 // next shape go where geometry::cycle_split puts them (the halves of the
 // parent's box); n is ignored, since the cut plane is fixed by the shape.
@@ -28,6 +30,7 @@
 #include <cstdint>
 #include <span>
 
+#include "crushdem/breakage/settings.hpp"
 #include "crushdem/core/quaternion.hpp"
 #include "crushdem/core/vec3.hpp"
 #include "crushdem/geometry/shape_template.hpp"
@@ -80,7 +83,22 @@ struct ClumpSplit {
 // the whole cycle must be loaded). minor_direction: as for split_sphere,
 // unused for cycle shapes.
 [[nodiscard]] ClumpSplit split_clump(std::span<const geometry::ShapeTemplate> shapes,
-                                     const state::ClumpInit& parent, const Vec3& minor_direction);
+                                     const state::ClumpInit& parent, const Vec3& minor_direction,
+                                     ClumpPlacement placement = ClumpPlacement::inside);
+
+// For a template (normalised as ShapeTemplate keeps it: centre of mass at the
+// origin) and a unit body-frame direction n: the largest a in [0, R (1 - s)]
+// (s = 2^(-1/3), R the bounding radius) such that the template scaled by s and
+// moved by +a n and by -a n lies inside the template's union of sub-spheres.
+// Tested by points on the exposed surface of the scaled copy's sub-spheres
+// (kInsidePoints per sub-sphere, a Fibonacci lattice) and by the copy's surface
+// points nearest the union's concave creases (where two sub-spheres' surfaces
+// cross), each within the union to 1e-9 R; a is found by bisection (40 halvings)
+// below the first R (1 - s) that fails. A sampled test: between its points a
+// child may still reach out a little (under 0.1 % of d_e for A, B, C: tested
+// against 20,000 random points). In template units.
+inline constexpr int kInsidePoints = 1024;
+[[nodiscard]] double inside_offset(const geometry::ShapeTemplate& shape, const Vec3& n);
 
 // The ClumpInit describing body `c` of `clumps` (density = mass / volume).
 [[nodiscard]] state::ClumpInit clump_parent(const state::ClumpStore& clumps, std::size_t c);
