@@ -99,24 +99,7 @@ void ClumpStore::remove(std::uint32_t c, ParticleStore& elements) {
   for (std::uint32_t k = 0; k < last; ++k) {
     order.push_back(k == c ? last : k);
   }
-  std::vector<std::uint32_t> begins{0};
-  std::vector<ParticleHandle> handles;
-  std::vector<double> nbx, nby, nbz;
-  for (const std::uint32_t old : order) {
-    for (std::size_t k = member_begin[old]; k < member_begin[old + 1]; ++k) {
-      handles.push_back(member_handle[k]);
-      nbx.push_back(bx[k]);
-      nby.push_back(by[k]);
-      nbz.push_back(bz[k]);
-    }
-    begins.push_back(static_cast<std::uint32_t>(handles.size()));
-  }
-  member_begin.swap(begins);
-  member_handle.swap(handles);
-  bx.swap(nbx);
-  by.swap(nby);
-  bz.swap(nbz);
-  member_slot.resize(member_handle.size());
+  reorder_members(order);
   move_last_into(c, x, y, z, vx, vy, vz, qw, qx, qy, qz, lx, ly, lz, wx, wy, wz, fx, fy, fz, tx, ty,
                  tz, mass, i1, i2, i3, inv_inertial_mass, ii1, ii2, ii3, shape, diameter, volume, id,
                  parent, splits);
@@ -148,6 +131,10 @@ void ClumpStore::permute(const std::vector<std::uint32_t>& order) {
   gather(id);
   gather(parent);
   gather(splits);
+  reorder_members(order);
+}
+
+void ClumpStore::reorder_members(const std::vector<std::uint32_t>& order) {
   std::vector<std::uint32_t> begins{0};
   std::vector<ParticleHandle> handles;
   std::vector<std::uint32_t> slots;

@@ -109,6 +109,12 @@ public:
   void place_members(std::size_t c, ParticleStore& elements) const;
 
   std::uint64_t next_id = 0;
+
+ private:
+  // The member arrays rebuilt for the bodies `order` (old body slots, in their
+  // new order; a body left out loses its members): member_begin, handles,
+  // slots and body-frame offsets.
+  void reorder_members(const std::vector<std::uint32_t>& order);
 };
 
 // Distinct contacts between bodies, for the analysis library: each touching
