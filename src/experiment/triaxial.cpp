@@ -524,15 +524,13 @@ class StageRunner {
   // was) and 10 % (larger: a transient, a stage start, for the plain servo).
   // Not in the preparation. The pressure is the membrane's state (checkpoints).
   void correct_membrane(double radial_target) {
-    const double measured = sim_.cell_state().radial_stress;
-    const double error = std::abs(measured / radial_target - 1);
-    if (!(measured > 0) || error <= 0.5 * t_.servo_error || error >= 0.1) {
-      return;
-    }
     boundary::Membrane& membrane = *sim_.membrane();
-    const double step = std::clamp(0.2 * (measured / radial_target - 1), -0.02, 0.02);
-    membrane.set_confining_pressure(std::clamp(membrane.confining_pressure() * (1 - step),
-                                               0.8 * radial_target, 1.25 * radial_target));
+    const double now = membrane.confining_pressure();
+    const double next = corrected_membrane_pressure(sim_.cell_state().radial_stress, radial_target,
+                                                    now, t_.servo_error);
+    if (next != now) {
+      membrane.set_confining_pressure(next);
+    }
   }
 
   // The measured state at the end of a stage.
@@ -965,6 +963,17 @@ CriticalState critical_state(const std::vector<StageState>& records, std::size_t
 }
 
 }  // namespace
+
+double corrected_membrane_pressure(double measured, double target, double pressure,
+                                   double servo_error) {
+  const double error = std::abs(measured / target - 1);
+  const bool balanced = std::abs(measured / pressure - 1) < 0.05;
+  if (!(measured > 0) || error <= 0.5 * servo_error || (error >= 0.1 && !balanced)) {
+    return pressure;
+  }
+  const double step = std::clamp(0.2 * (measured / target - 1), -0.02, 0.02);
+  return std::clamp(pressure * (1 - step), 0.8 * target, 1.25 * target);
+}
 
 TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& config) {
   std::ostream* log = options.log;

@@ -15,6 +15,7 @@
 #include "../test_temp.hpp"
 #include "crushdem/core/error.hpp"
 #include "crushdem/experiment/run_driver.hpp"
+#include "crushdem/experiment/triaxial.hpp"
 #include "crushdem/io/checkpoint.hpp"
 #include "run_fixture.hpp"
 #include "states_fixture.hpp"
@@ -478,3 +479,41 @@ TEST(Triaxial, SpatiallySortedCrushingRunRestartsIdentically) {
 }
 
 }  // namespace
+
+TEST(Triaxial, MembranePressureCorrectionLeavesTransientsAndRecoversFromABound) {
+  using crushdem::experiment::corrected_membrane_pressure;
+  const double target = 10e6;
+  // A steady 3 % offset: the pressure moves against it by a fifth (0.6 %).
+  EXPECT_NEAR(corrected_membrane_pressure(1.03 * target, target, target, 0.02), 0.994 * target,
+              1e-6);
+  EXPECT_NEAR(corrected_membrane_pressure(0.97 * target, target, target, 0.02), 1.006 * target,
+              1e-6);
+  // Within half the servo error: left alone.
+  EXPECT_EQ(corrected_membrane_pressure(1.009 * target, target, target, 0.02), target);
+  // A transient: the sample reads 30 % over the membrane's pressure and 30 % over
+  // the target; the membrane's own servo has not caught up: left alone.
+  EXPECT_EQ(corrected_membrane_pressure(1.3 * target, target, target, 0.02), target);
+  // At most 2 % a check, and never beyond [0.8, 1.25] x target.
+  EXPECT_NEAR(corrected_membrane_pressure(1.09 * target, target, target, 0.02), 0.982 * target,
+              1e-6);
+  EXPECT_EQ(corrected_membrane_pressure(1.05 * target, target, 0.8 * target, 0.02), 0.8 * target);
+  // Latched at the lower bound (a clump B run, eighth session): the sample is in
+  // balance with the membrane (7.98 MPa read at 8.0 MPa applied) but 20 % under the
+  // target. The correction brings the pressure back, 2 % a check, to the target.
+  double pressure = 0.8 * target;
+  EXPECT_NEAR(corrected_membrane_pressure(0.798 * target, target, pressure, 0.02), 0.816 * target,
+              1e-6);
+  int checks = 0;
+  while (checks < 100) {
+    const double measured = 0.9975 * pressure;  // the membrane's small offset
+    const double next = corrected_membrane_pressure(measured, target, pressure, 0.02);
+    if (next == pressure) {
+      break;
+    }
+    pressure = next;
+    ++checks;
+  }
+  EXPECT_LT(std::abs(0.9975 * pressure / target - 1), 0.01) << checks << " checks";
+  EXPECT_GT(checks, 10);
+  EXPECT_LT(checks, 40);
+}

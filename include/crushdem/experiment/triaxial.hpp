@@ -41,6 +41,19 @@ struct TriaxialResult {
   std::uint64_t state_hash = 0;  // of the final particles
 };
 
+// The membrane's slow pressure correction (docs/triaxial.md, "A stage"): the
+// confining pressure [Pa] after one check, from the measured radial stress
+// (`measured`), the stage's radial target and the pressure now. It moves the
+// pressure against the relative error by a fifth of it, at most 2 % a check,
+// within [0.8, 1.25] x target, and leaves it when the error is within half of
+// `servo_error` or when the error is 10 % or more (a transient the membrane's
+// own servo has not caught up with) -- unless then the sample is in balance
+// with the membrane (measured within 5 % of the pressure): the pressure itself
+// is off, walked to a bound during a transient, and only the correction can
+// bring it back (without this escape a clump B run latched at 0.8 x target).
+double corrected_membrane_pressure(double measured, double target, double pressure,
+                                   double servo_error);
+
 // `config` must hold triaxial settings (read_run_config of a [cell] config).
 TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& config);
 
