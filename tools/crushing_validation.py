@@ -491,11 +491,11 @@ def analyse(run_dir):
         if found is not None:
             rates[last] = break_rates(read_psd(psd_path(run_dir, stage[last - 1])), found)
             b = rates[last]
-            chain = b["chain"] if b["chain"] is not None else [None] * b["diameter"].size
-            r["break_rates_last"] = [[float(x), int(n), int(k)] + ([int(c)] if c is not None
-                                                                   else [])
-                                     for x, n, k, c in zip(b["diameter"], b["particles"],
-                                                           b["breaks"], chain)]
+            r["break_rates_last"] = [[float(x), int(n), int(k)] for x, n, k in
+                                     zip(b["diameter"], b["particles"], b["breaks"])]
+            if b["chain"] is not None:
+                for row, c in zip(r["break_rates_last"], b["chain"]):
+                    row.append(int(c))
             r["break_rates_unmatched"] = b["unmatched"]
             r["breaks_last"] = b["total"]
             r["chain_breaks_last"] = b["chain_total"]
@@ -640,14 +640,10 @@ def load_psds(run_dir, ctx):
                    for k in psd_stages(ctx["states"]["breaks"])}
     # Fig. 8's earlier stages (the last one's rates come from analyse()).
     if last in ctx["rates"]:
-        for k in range(last - 1, max(0, last - RATE_STAGES + 1) - 1, -1):
-            found = read_breaks(breaks_path(run_dir, stage[k])) if k >= 1 else None
+        for k in range(max(1, last - RATE_STAGES + 1), last):
+            found = read_breaks(breaks_path(run_dir, stage[k]))
             if found is not None and found["d_e"].size:
                 ctx["rates"][k] = break_rates(read_psd(psd_path(run_dir, stage[k - 1])), found)
-
-
-def last_stage_index(states):
-    return len(states["stage"]) - 1
 
 
 def figures(r, ctx, out_dir):
@@ -881,7 +877,7 @@ def figures(r, ctx, out_dir):
 
     # ---- Fig. 8: breaks per particle by size.
     rates = ctx["rates"]
-    if last_stage_index(states) in rates:
+    if len(stage) - 1 in rates:
         fig, ax = plt.subplots(figsize=(7.5, 5))
         shown = sorted(rates)
         all_d, all_rate = [], []
