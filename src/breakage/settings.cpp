@@ -12,10 +12,6 @@ void validate(const CrushingSettings& settings, const std::string& source) {
   }
 }
 
-const char* clump_placement_name(ClumpPlacement placement) {
-  return placement == ClumpPlacement::inside ? "inside" : "bounding_sphere";
-}
-
 const char* overlap_policy_name(FragmentOverlap overlap) {
   return overlap == FragmentOverlap::full ? "full" : "gradual";
 }

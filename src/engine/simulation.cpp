@@ -427,13 +427,7 @@ void Simulation::sort_spatially() {
       body_order.push_back(b);
     }
   }
-  c.permute(body_order);
-  c.refresh_member_slots(p);
-  for (std::uint32_t b = 0; b < c.size(); ++b) {
-    for (std::size_t k = c.member_begin[b]; k < c.member_begin[b + 1]; ++k) {
-      p.clump[c.member_slot[k]] = b;
-    }
-  }
+  c.permute(body_order, p);
 }
 
 namespace {

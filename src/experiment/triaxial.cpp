@@ -525,12 +525,9 @@ class StageRunner {
   // Not in the preparation. The pressure is the membrane's state (checkpoints).
   void correct_membrane(double radial_target) {
     boundary::Membrane& membrane = *sim_.membrane();
-    const double now = membrane.confining_pressure();
-    const double next = corrected_membrane_pressure(sim_.cell_state().radial_stress, radial_target,
-                                                    now, t_.servo_error);
-    if (next != now) {
-      membrane.set_confining_pressure(next);
-    }
+    membrane.set_confining_pressure(
+        corrected_membrane_pressure(sim_.cell_state().radial_stress, radial_target,
+                                    membrane.confining_pressure(), t_.servo_error));
   }
 
   // The measured state at the end of a stage.

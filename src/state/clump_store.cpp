@@ -103,6 +103,10 @@ void ClumpStore::remove(std::uint32_t c, ParticleStore& elements) {
   move_last_into(c, x, y, z, vx, vy, vz, qw, qx, qy, qz, lx, ly, lz, wx, wy, wz, fx, fy, fz, tx, ty,
                  tz, mass, i1, i2, i3, inv_inertial_mass, ii1, ii2, ii3, shape, diameter, volume, id,
                  parent, splits);
+  relink(elements);
+}
+
+void ClumpStore::relink(ParticleStore& elements) {
   refresh_member_slots(elements);
   for (std::uint32_t k = 0; k < size(); ++k) {
     for (std::size_t m = member_begin[k]; m < member_begin[k + 1]; ++m) {
@@ -111,7 +115,7 @@ void ClumpStore::remove(std::uint32_t c, ParticleStore& elements) {
   }
 }
 
-void ClumpStore::permute(const std::vector<std::uint32_t>& order) {
+void ClumpStore::permute(const std::vector<std::uint32_t>& order, ParticleStore& elements) {
   assert(order.size() == size());
   auto gather = [&order](auto& v) {
     std::remove_reference_t<decltype(v)> moved(v.size());
@@ -132,6 +136,7 @@ void ClumpStore::permute(const std::vector<std::uint32_t>& order) {
   gather(parent);
   gather(splits);
   reorder_members(order);
+  relink(elements);
 }
 
 void ClumpStore::reorder_members(const std::vector<std::uint32_t>& order) {

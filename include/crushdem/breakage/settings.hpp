@@ -83,6 +83,5 @@ struct CrushingSettings {
 void validate(const CrushingSettings& settings, const std::string& source);
 
 [[nodiscard]] const char* overlap_policy_name(FragmentOverlap overlap);
-[[nodiscard]] const char* clump_placement_name(ClumpPlacement placement);
 
 }  // namespace crushdem::breakage

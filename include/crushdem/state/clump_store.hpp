@@ -91,9 +91,9 @@ public:
   void remove(std::uint32_t c, ParticleStore& elements);
 
   // Reorders the bodies: new slot s holds old body order[s] (a permutation), with
-  // its members (their ranges follow). Ids and lineage move with their body. The
-  // caller refreshes ParticleStore::clump of the members (the body slots changed).
-  void permute(const std::vector<std::uint32_t>& order);
+  // its members (their ranges follow). Ids and lineage move with their body;
+  // member_slot and the elements' ParticleStore::clump are brought up to date.
+  void permute(const std::vector<std::uint32_t>& order, ParticleStore& elements);
 
   // member_slot from member_handle (after the elements were permuted or removed).
   void refresh_member_slots(const ParticleStore& elements);
@@ -115,6 +115,8 @@ public:
   // new order; a body left out loses its members): member_begin, handles,
   // slots and body-frame offsets.
   void reorder_members(const std::vector<std::uint32_t>& order);
+  // member_slot from the handles, then each member element's clump = its body's slot.
+  void relink(ParticleStore& elements);
 };
 
 // Distinct contacts between bodies, for the analysis library: each touching
