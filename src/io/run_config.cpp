@@ -18,8 +18,10 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <initializer_list>
 #include <limits>
 #include <sstream>
+#include <string_view>
 
 #include "crushdem/contact/contact_law.hpp"
 #include "crushdem/core/error.hpp"
@@ -173,6 +175,35 @@ class Section {
       fail(key, *n, allowed + ", given " + type_name(*n));
     }
     return s->get();
+  }
+
+  // One of a fixed set of names, each standing for a value; nullopt when absent.
+  // The error for any other name lists every name with what it means.
+  template <typename T>
+  struct Choice {
+    std::string_view name;
+    T value;
+    std::string_view meaning;
+  };
+  template <typename T>
+  std::optional<T> choice(const std::string& key, std::initializer_list<Choice<T>> choices) const {
+    std::string names;
+    std::string meanings;
+    for (const auto& c : choices) {
+      const std::string_view sep = names.empty() ? "" : " or ";
+      names += fmt::format("{}\"{}\"", sep, c.name);
+      meanings += fmt::format("{}\"{}\" ({})", sep, c.name, c.meaning);
+    }
+    const auto v = string(key, names);
+    if (!v) {
+      return std::nullopt;
+    }
+    for (const auto& c : choices) {
+      if (*v == c.name) {
+        return c.value;
+      }
+    }
+    fail(key, *find(key), meanings);
   }
 
   std::optional<Vec3> vector3(const std::string& key, const std::string& allowed) const {
@@ -688,27 +719,19 @@ void read_breakage(const toml::table& t, const std::string& file, RunConfig& c) 
   if (auto v = s.integer("check_interval", "an interval >= 1 [steps]", [](std::int64_t k) { return k >= 1; })) {
     b.check_interval = static_cast<std::uint64_t>(*v);
   }
- if (auto v = s.string("check", "\"equilibrium\" or \"interval\"")) {
-    if (*v == "equilibrium") {
-      b.check = breakage::CheckSchedule::equilibrium;
-    } else if (*v == "interval") {
-      b.check = breakage::CheckSchedule::interval;
-    } else {
-      s.fail("check", *s.find("check"),
-             "\"equilibrium\" (checked each time a stage reaches equilibrium) or \"interval\" (every "
-             "check_interval steps)");
-    }
+  using breakage::CheckSchedule;
+  using breakage::FragmentOverlap;
+  if (auto v = s.choice<CheckSchedule>(
+          "check", {{"equilibrium", CheckSchedule::equilibrium,
+                     "checked each time a stage reaches equilibrium"},
+                    {"interval", CheckSchedule::interval, "every check_interval steps"}})) {
+    b.check = *v;
   }
-  if (auto v = s.string("overlap", "\"gradual\" or \"full\"")) {
-    if (*v == "gradual") {
-      b.policy.overlap = breakage::FragmentOverlap::gradual;
-    } else if (*v == "full") {
-      b.policy.overlap = breakage::FragmentOverlap::full;
-    } else {
-      s.fail("overlap", *s.find("overlap"),
-             "\"gradual\" (the birth overlap released over release_steps) or \"full\" (the paper's: "
-             "the contact law at once)");
-    }
+  if (auto v = s.choice<FragmentOverlap>(
+          "overlap",
+          {{"gradual", FragmentOverlap::gradual, "the birth overlap released over release_steps"},
+           {"full", FragmentOverlap::full, "the paper's: the contact law at once"}})) {
+    b.policy.overlap = *v;
   }
   if (auto v = s.integer("release_steps", "a number of steps, 0 (released only as the fragments "
                          "separate) to 1e9",
@@ -731,17 +754,14 @@ void read_breakage(const toml::table& t, const std::string& file, RunConfig& c) 
   if (auto v = s.boolean("local_maxima_only")) {
     b.local_maxima_only = *v;
   }
-  if (auto v = s.string("clump_placement", "\"inside\" or \"bounding_sphere\"")) {
-    if (*v == "inside") {
-      b.clump_placement = breakage::ClumpPlacement::inside;
-    } else if (*v == "bounding_sphere") {
-      b.clump_placement = breakage::ClumpPlacement::bounding_sphere;
-    } else {
-      s.fail("clump_placement", *s.find("clump_placement"),
-             "\"inside\" (a simple clump's fragments inside the parent's sub-spheres) or "
-             "\"bounding_sphere\" (inside its bounding sphere only: the rule before the eighth "
-             "session)");
-    }
+  using breakage::ClumpPlacement;
+  if (auto v = s.choice<ClumpPlacement>(
+          "clump_placement",
+          {{"inside", ClumpPlacement::inside,
+            "a simple clump's fragments inside the parent's sub-spheres"},
+           {"bounding_sphere", ClumpPlacement::bounding_sphere,
+            "inside its bounding sphere only: the rule before the eighth session"}})) {
+    b.clump_placement = *v;
   }
   if (auto v = s.integer("min_contacts", "a number of contacts, 1 to 1000",
                          [](std::int64_t k) { return k >= 1 && k <= 1000; })) {
