@@ -698,8 +698,14 @@ void Membrane::contacts_among(const Vec3& centre, double radius, std::span<const
       contact.normal = -outward;
       contact.overlap = contact.centre_outside ? radius + distance : radius - distance;
     } else if (distance > 0) {
-      contact.normal = (centre - q.point) * (1.0 / distance);
-      contact.overlap = radius - distance;
+      // An edge or a vertex pushes along the line from its closest point to
+      // the centre; a centre that went through (beyond the facet's plane: the
+      // facets around a feature of the membrane are nearly coplanar, so no
+      // inside centre is) is pushed back in along that line, not further out.
+      contact.centre_outside = dot(centre - q.point, outward) > 0;
+      const Vec3 away = (centre - q.point) * (1.0 / distance);
+      contact.normal = contact.centre_outside ? -away : away;
+      contact.overlap = contact.centre_outside ? radius + distance : radius - distance;
     } else {
       contact.normal = -outward;
       contact.overlap = radius;
@@ -787,27 +793,36 @@ Vec3 Membrane::point_velocity(std::uint32_t t, const std::array<double, 3>& w) c
 
 std::vector<Leak> Membrane::find_leaks(std::span<const double> x, std::span<const double> y,
                                        std::span<const double> z) const {
+  return find_leaks(x, y, z, {});
+}
+
+std::vector<Leak> Membrane::find_leaks(std::span<const double> x, std::span<const double> y,
+                                       std::span<const double> z, std::span<const double> slack) const {
   assert(x.size() == y.size() && x.size() == z.size());
+  assert(slack.empty() || slack.size() == x.size());
   std::vector<Leak> leaks;
   for (std::size_t i = 0; i < x.size(); ++i) {
     const Vec3 c{x[i], y[i], z[i]};
     const double rho = axis_distance(c);
+    const double d = slack.empty() ? 0.0 : slack[i];
     Leak leak{i, LeakKind::outside_membrane, c, rho, not_a_number};
     if (!std::isfinite(c.x) || !std::isfinite(c.y) || !std::isfinite(c.z)) {
       leak.kind = LeakKind::not_finite;
-    } else if (c.z < z_lo_) {
+    } else if (c.z < z_lo_ - d) {
       leak.kind = LeakKind::below_bottom_platen;
       leak.limit = z_lo_;
-    } else if (c.z > z_hi_) {
+    } else if (c.z > z_hi_ + d) {
       leak.kind = LeakKind::above_top_platen;
       leak.limit = z_hi_;
     } else if (rho < inner_radius_bound_) {
       continue;  // nearer the axis than any facet
+    } else if (c.z < z_lo_ || c.z > z_hi_) {
+      continue;  // beyond a platen by less than the slack, within the membrane's reach
     } else {
       leak.limit = surface_radius(angle_of(c.x, c.y), c.z);
       if (std::isnan(leak.limit)) {
         leak.kind = LeakKind::unresolved;
-      } else if (!(rho > leak.limit)) {
+      } else if (!(rho > leak.limit + d)) {
         continue;
       }
     }

@@ -1065,7 +1065,9 @@ void Simulation::set_platen_speed(std::optional<double> speed) {
 
 void Simulation::check_leaks() const {
   const auto& p = particles_;
-  const auto leaks = membrane_->find_leaks(p.x, p.y, p.z);
+  // A centre beyond the membrane or a platen by less than its radius still
+  // touches it and is pushed back in: a leak is a sphere that no longer does.
+  const auto leaks = membrane_->find_leaks(p.x, p.y, p.z, p.radius);
   if (!leaks.empty()) {
     const auto& leak = leaks.front();
     throw RuntimeFault(fmt::format("step {}, t = {:.6g} s: particle id {} leaked out of the cell: {} "

@@ -658,6 +658,65 @@ TEST(Membrane, LeakDetectionFindsOutsideSpheresOnly) {
   EXPECT_NEAR(chord_leaks[0].limit, chord, 1e-12);
 }
 
+TEST(Membrane, ACentreThroughAnEdgeOrANodeIsPushedBackIn) {
+  // The undeformed mesh's nodes and vertical edges lie on the cylinder, the
+  // facets inside it: a small fragment whose centre went out just beyond a node
+  // or the middle of a vertical edge is nearest to that feature, and must be
+  // pushed back towards the axis (before, an edge or a vertex pushed along the
+  // line from it to the centre: further out, the leak of the eighth session's
+  // clump D run).
+  const Membrane m(cell(16, 9));
+  const std::size_t a = 3 * 16 + 5;  // node (ring 3, sector 5)
+  const std::size_t d = 4 * 16 + 5;  // the node above it
+  const Vec3 node = m.nodes()[a];
+  const Vec3 mid = 0.5 * (m.nodes()[a] + m.nodes()[d]);
+  MembraneContactQuery query;
+  for (const Vec3& on : {node, mid}) {
+    const Vec3 radial = on * (1.0 / std::hypot(on.x, on.y));
+    const Vec3 out{radial.x, radial.y, 0.0};
+    const Vec3 centre = on + out * 1e-5;  // 10 um outside
+    m.find_contacts(centre, 2e-5, query);
+    ASSERT_FALSE(query.contacts.empty());
+    for (const MembraneContact& c : query.contacts) {
+      EXPECT_NE(c.feature, geometry::TriangleFeature::face);
+      EXPECT_TRUE(c.centre_outside);
+      EXPECT_NEAR(c.overlap, 3e-5, 1e-12);
+      EXPECT_LT(dot(c.normal, out), -0.999);  // towards the axis
+    }
+    // The same point 10 um inside is pushed inwards too, by the plain overlap.
+    m.find_contacts(on - out * 1e-5, 2e-5, query);
+    ASSERT_FALSE(query.contacts.empty());
+    for (const MembraneContact& c : query.contacts) {
+      EXPECT_FALSE(c.centre_outside);
+      EXPECT_LT(dot(c.normal, out), 0.0);
+    }
+  }
+}
+
+TEST(Membrane, ALeakIsACentreBeyondTheCellByMoreThanItsSlack) {
+  // The engine's leak check gives each sphere's radius as the slack: a centre
+  // that went through by less still touches the surface (one-sided contacts
+  // push it back in).
+  const Membrane m(cell(16, 9));
+  const double r = 1e-4;
+  // Through a node on the side (radius 0.025), above the top platen (0.09),
+  // below the bottom one (-0.01): 0.5 r and 1.5 r beyond each.
+  const std::vector<double> x = {0.025 + 0.5 * r, 0.025 + 1.5 * r, 0.0, 0.0, 0.001, 0.001};
+  const std::vector<double> y = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+  const std::vector<double> z = {m.nodes()[3 * 16].z, m.nodes()[3 * 16].z, 0.09 + 0.5 * r,
+                                 0.09 + 1.5 * r, -0.01 - 0.5 * r, -0.01 - 1.5 * r};
+  const std::vector<double> slack(x.size(), r);
+  EXPECT_EQ(m.find_leaks(x, y, z).size(), 6u);  // strict: every one is outside
+  const std::vector<Leak> leaks = m.find_leaks(x, y, z, slack);
+  ASSERT_EQ(leaks.size(), 3u);
+  EXPECT_EQ(leaks[0].particle, 1u);
+  EXPECT_EQ(leaks[0].kind, LeakKind::outside_membrane);
+  EXPECT_EQ(leaks[1].particle, 3u);
+  EXPECT_EQ(leaks[1].kind, LeakKind::above_top_platen);
+  EXPECT_EQ(leaks[2].particle, 5u);
+  EXPECT_EQ(leaks[2].kind, LeakKind::below_bottom_platen);
+}
+
 TEST(Membrane, LeakDetectionAgreesWithBruteForceOnADeformedMembrane) {
   Membrane m(cell(16, 9));
   set_nodes(m, radially_displaced(m, 0.1, 5));

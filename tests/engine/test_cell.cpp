@@ -91,6 +91,45 @@ TEST(Cell, MembraneAndPlatensReachAnIsotropicTargetStress) {
   EXPECT_LT(c.volume, std::numbers::pi * radius * radius * height);
 }
 
+TEST(Cell, ASphereShotThroughTheMembraneIsALeakAndOneThatGrazesItIsNot) {
+  // One sphere near the membrane. Pressed just through it (centre 0.3 r
+  // beyond the surface at rest), the one-sided contact pushes it back in and
+  // the run goes on; shot out at a speed that carries it past its radius
+  // within a step, nothing can hold it: a RuntimeFault that names the leak.
+  const double r = 0.5 * d;
+  auto one = [&](double rho, double speed) {
+    ParticleStore p;
+    p.add({.x = rho, .y = 0, .z = 0.5 * height, .vx = speed, .radius = r, .density = 2650});
+    return p;
+  };
+  {
+    auto s = cell_settings(1e5);
+    Simulation sim(s, one(radius - r, 0.0));
+    // The centre 0.3 r past the facets' chord (the surface between two nodes).
+    const double beyond = radius * std::cos(std::numbers::pi / 24) + 0.3 * r;
+    sim.run(99);  // the engine checks for leaks after every 100th step
+    auto& p = sim.particles();
+    p.x[0] = beyond;
+    EXPECT_NO_THROW(sim.run(1));  // checked while 0.3 r outside
+    EXPECT_GT(sim.particles().x[0], radius * std::cos(std::numbers::pi / 24));
+    EXPECT_NO_THROW(sim.run(300));
+    EXPECT_LT(sim.particles().x[0], beyond);  // pushed back towards the axis
+  }
+  {
+    auto s = cell_settings(1e5);
+    Simulation sim(s, one(radius - 1.2 * r, 0.0));
+    auto& p = sim.particles();
+    p.vx[0] = 3 * d / sim.timestep();  // 3 d a step: past the membrane in one
+    try {
+      sim.run(400);
+      ADD_FAILURE() << "no leak reported";
+    } catch (const crushdem::RuntimeFault& e) {
+      EXPECT_NE(std::string(e.what()).find("leaked through the membrane"), std::string::npos)
+          << e.what();
+    }
+  }
+}
+
 TEST(Cell, BadCellSettingsAreRefused) {
   auto s = cell_settings(1e5);
   s.cell->membrane.n_around = 4;

@@ -100,9 +100,11 @@ struct MembraneContact {
   Vec3 normal;                         // [-] unit, from the membrane towards the
                                        //     sphere centre (the push on the sphere)
   double overlap = 0;                  // [m] > 0
-  bool centre_outside = false;         // the centre is beyond the facet's plane (face region):
-                                       // normal = -n_facet, overlap = radius + distance, so the
-                                       // sphere is pushed back in, never out
+  bool centre_outside = false;         // the centre is beyond the facet's plane: over the
+                                       // face, normal = -n_facet; over an edge or a vertex,
+                                       // from the centre towards the feature; overlap =
+                                       // radius + distance, so the sphere is pushed back in,
+                                       // never out
 };
 
 // Reusable buffers for Membrane::find_contacts (one per thread).
@@ -228,6 +230,13 @@ class Membrane {
   // Every sphere (centres given as SoA [m]) whose centre is outside the cell, ascending.
   [[nodiscard]] std::vector<Leak> find_leaks(std::span<const double> x, std::span<const double> y,
                                              std::span<const double> z) const;
+  // The same, a sphere counted only when its centre is beyond the cell's
+  // surface by more than its slack [m] (the engine gives each sphere's radius:
+  // a centre that went through by less still touches the membrane or the
+  // platen, whose one-sided contacts push it back in).
+  [[nodiscard]] std::vector<Leak> find_leaks(std::span<const double> x, std::span<const double> y,
+                                             std::span<const double> z,
+                                             std::span<const double> slack) const;
 
   // --- servo --------------------------------------------------------------
   // One step of the servo (see the top of this file): moves the nodes by
