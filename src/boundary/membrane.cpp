@@ -797,7 +797,8 @@ std::vector<Leak> Membrane::find_leaks(std::span<const double> x, std::span<cons
 }
 
 std::vector<Leak> Membrane::find_leaks(std::span<const double> x, std::span<const double> y,
-                                       std::span<const double> z, std::span<const double> slack) const {
+                                       std::span<const double> z,
+                                       std::span<const double> slack) const {
   assert(x.size() == y.size() && x.size() == z.size());
   assert(slack.empty() || slack.size() == x.size());
   std::vector<Leak> leaks;

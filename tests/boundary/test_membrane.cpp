@@ -704,7 +704,7 @@ TEST(Membrane, ALeakIsACentreBeyondTheCellByMoreThanItsSlack) {
   const std::vector<double> x = {0.025 + 0.5 * r, 0.025 + 1.5 * r, 0.0, 0.0, 0.001, 0.001};
   const std::vector<double> y = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
   const std::vector<double> z = {m.nodes()[3 * 16].z, m.nodes()[3 * 16].z, 0.09 + 0.5 * r,
-                                 0.09 + 1.5 * r, -0.01 - 0.5 * r, -0.01 - 1.5 * r};
+                                 0.09 + 1.5 * r,      -0.01 - 0.5 * r,     -0.01 - 1.5 * r};
   const std::vector<double> slack(x.size(), r);
   EXPECT_EQ(m.find_leaks(x, y, z).size(), 6u);  // strict: every one is outside
   const std::vector<Leak> leaks = m.find_leaks(x, y, z, slack);
