@@ -55,7 +55,8 @@ Writes into --out DIR (unless --json-only), PNG at 150 dpi, one colour per case 
                      disagrees / not measured); the warnings
 
 and prints on stdout one line of JSON per case (keys CASE_KEYS), in the order given, then one
-summary line (keys SUMMARY_KEYS, "case": "all"). NaN / undefined are written as null. Messages
+summary line (keys SUMMARY_KEYS, "case": "all"; wall_s_total is the cases' wall times summed,
+the study's wall time, also under the cases table). NaN / undefined are written as null. Messages
 and warnings go to stderr.
 
 Verdicts of the statements (the tolerances are this tool's; the paper's are qualitative):
@@ -114,7 +115,7 @@ SUMMARY_KEYS = ["case", "cases", "spheres_cases", "clump_cases", "ncl_pass_count
                 "fractal_pass_count", "evsm_pass_count", "spheres_evsm_spread",
                 "clump_d_evsm_ratio", "verdict_ncl", "verdict_fractal", "verdict_evsm",
                 "verdict_z5", "verdict_apollonian", "apollonian_d", "apollonian_d_decades",
-                "apollonian_n_vsm_slope", "apollonian_n_vsm_r2", "warnings"]
+                "apollonian_n_vsm_slope", "apollonian_n_vsm_r2", "wall_s_total", "warnings"]
 
 AGREES, DISAGREES, NOT_MEASURED = "agrees", "disagrees", "not measured"
 
@@ -271,7 +272,12 @@ def statements(cases, apollonian):
          "clump_cases": len(clumps),
          "ncl_pass_count": sum(c["ncl_pass"] for c in cases),
          "fractal_pass_count": sum(c["fractal_pass"] for c in cases),
-         "evsm_pass_count": sum(c["evsm_pass"] for c in cases)}
+         "evsm_pass_count": sum(c["evsm_pass"] for c in cases),
+         # The study's wall time: the cases' own (each the sum of its stage timers, over
+         # resumes too); undefined if a case has none.
+         "wall_s_total": (sum(c["wall_s"] for c in cases)
+                          if all(finite(c.get("wall_s", math.nan)) for c in cases)
+                          else math.nan)}
     rows = []
     law_values = sorted({round(c["compression_law_slope"], 6) for c in cases})
     law_text = (f"{law_values[0]:.3f}" if len(law_values) == 1 else
@@ -640,6 +646,11 @@ def case_row(c):
             fixed(c["evz5_r2"], 4), fmt(c["wall_s"]), unconverged)
 
 
+def wall_text(seconds):
+    """'12,345 s (3.4 h)', or '-' when undefined."""
+    return f"{seconds:,.0f} s ({seconds / 3600:.1f} h)" if finite(seconds) else "-"
+
+
 def markdown(cases, rows, summary, written, apollonian, warnings):
     lines = ["# crushdem against de Bono & McDowell: Figs. 4-7" +
              (" and 9" if apollonian is not None else ""), "",
@@ -659,6 +670,9 @@ def markdown(cases, rows, summary, written, apollonian, warnings):
              "yield; −1/(2b) with b = 3/m from the run's Weibull modulus m. D: the C++ "
              "library's fit at the last stage. c: least squares through the origin from yield "
              "on (breaks > 1 % of the initial particles).", "",
+             "Wall time of these cases together: " + wall_text(summary["wall_s_total"]) +
+             " (the sum of each case's stage timers, over its resumes too; the thread count "
+             "and what else ran beside each are in its run, not here).", "",
              "## The paper's statements beside crushdem's", "",
              md_table(["statement", "the paper", "crushdem (these runs)", "verdict"],
                       [(a, b, c, f"**{d}**") for a, b, c, d in rows], align="lllc"), "",

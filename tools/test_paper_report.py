@@ -184,6 +184,7 @@ class PaperReportTest(unittest.TestCase):
         self.assertEqual(by_case["spheres-6000"]["unconverged_stages"], [10])
         self.assertEqual([by_case[n]["wall_s"] for n in by_case], [100.0, 200.0, 300.0])
         summary = lines[3]
+        self.assertEqual(summary["wall_s_total"], 600.0)  # the study: the cases' sum
         self.assertEqual(summary["case"], "all")
         self.assertEqual((summary["cases"], summary["spheres_cases"], summary["clump_cases"]),
                          (3, 2, 1))
@@ -228,6 +229,7 @@ class PaperReportTest(unittest.TestCase):
         self.assertEqual(table_row(md, "clump D")[13],
                          f"{by_case['clump D']['evz5_r2']:.4f}")
         self.assertEqual(table_row(md, "clump D")[14], "300.0")
+        self.assertIn("Wall time of these cases together: 600 s (0.2 h)", md)
         self.assertEqual(statement_verdicts(md), {"(a)": "agrees", "(b)": "agrees",
                                                   "(c)": "agrees", "(d)": "agrees",
                                                   "(e)": "disagrees"})
