@@ -6,7 +6,9 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <filesystem>
+#include <map>
 #include <numbers>
 #include <random>
 #include <string>
@@ -475,6 +477,78 @@ TEST(SplitClump, DCycleD1D2D3D1) {
   // Three halvings: the same shape at half the size.
   EXPECT_EQ(shapes[parent.shape].name(), "D1");
   EXPECT_NEAR(parent.diameter / 2e-3, 0.5, 1e-14);
+}
+
+namespace {
+
+// Elastic energy [J] of the two fragments' birth overlap under the linear law
+// of the crushing cases (PFC's deformability, k_n = pi r_min^2 E* / (r_i + r_j),
+// energy k_n delta^2 / 2 per overlapping sub-sphere pair; the engine's
+// ContactKernel::normal_energy, tested against this in test_fragments.cpp).
+double birth_overlap_energy(const std::vector<geometry::SubSphere>& a,
+                            const std::vector<geometry::SubSphere>& b, double modulus) {
+  double energy = 0;
+  for (const auto& s : a) {
+    for (const auto& t : b) {
+      const double delta = s.radius + t.radius - norm(s.centre - t.centre);
+      if (delta > 0) {
+        const double r_min = std::min(s.radius, t.radius);
+        const double kn = std::numbers::pi * r_min * r_min * modulus / (s.radius + t.radius);
+        energy += 0.5 * kn * delta * delta;
+      }
+    }
+  }
+  return energy;
+}
+
+}  // namespace
+
+TEST(SplitClump, TheDCycleFragmentsOverlapLeast) {
+  // The paper built the D cycle "to minimise fragment overlap when placing new
+  // fragments" (Section 3). The birth overlap's energy, what the paper's `full`
+  // policy releases into the sample at each break, for a 2 mm body under the
+  // crushing cases' law (E* = 5 GPa), averaged over random orientations and
+  // split directions. Here: sphere 4.30 J, A 7.8, B 10.0, C 11.4, D1 0.48, D2 0.28,
+  // D3 0.16. The 800-body runs' first breaks (their sizes and directions) released
+  // 3.2 J a break for spheres, 5.4 (A), 8.8 (B), 9.0 (C) and 0.1-0.3 J for D; the
+  // clumps A-C opened their samples there (e up by 0.01-0.07) and D did not
+  // (docs/validation.md, "Ninth session").
+  ShapeSet setup;
+  const auto& shapes = setup.clumps.shapes;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> gauss;
+  std::map<std::string, double> mean;
+  for (const char* name : {"sphere", "A", "B", "C", "D1", "D2", "D3"}) {
+    auto parent = make_parent(setup.index(name), 2e-3);
+    double sum = 0;
+    const int trials = 64;
+    for (int trial = 0; trial < trials; ++trial) {
+      parent.orientation = Quaternion{gauss(rng), gauss(rng), gauss(rng), gauss(rng)}.normalized();
+      const Vec3 n{gauss(rng), gauss(rng), gauss(rng)};
+      const auto split = split_clump(shapes, parent, n);
+      sum += birth_overlap_energy(world_spheres(shapes, split.fragments[0]),
+                                  world_spheres(shapes, split.fragments[1]), 5e9);
+    }
+    mean[name] = sum / trials;
+    testing::Test::RecordProperty(std::string("birth_overlap_energy_") + name,
+                                  std::to_string(mean[name]));
+  }
+  // A sphere's, in closed form: fragments of r = R 2^(-1/3) whose centres are
+  // 2 (R - r) apart, so delta = 2r - 2(R - r) (SplitSphere places them so).
+  const double big = 1e-3;
+  const double r = big * std::cbrt(0.5);
+  const double delta = 2 * r - 2 * (big - r);
+  EXPECT_NEAR(mean["sphere"], 0.5 * (std::numbers::pi * r * r * 5e9 / (2 * r)) * delta * delta,
+              1e-9 * mean["sphere"]);
+  for (const char* clump : {"A", "B", "C"}) {
+    EXPECT_GT(mean[clump], mean["sphere"]) << clump;
+  }
+  for (const char* d : {"D1", "D2", "D3"}) {
+    EXPECT_LT(mean[d], 0.2 * mean["sphere"]) << d;
+  }
+  for (const auto& [name, e] : mean) {
+    std::printf("birth overlap energy %s: %.3f J\n", name.c_str(), e);
+  }
 }
 
 TEST(SplitClump, MissingCycleShapeIsAnInputError) {
