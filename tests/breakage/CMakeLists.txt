@@ -1,1 +1,1 @@
-crushdem_add_test(test_breakage SOURCES test_breakage.cpp LIBS crushdem_breakage)
+crushdem_add_test(test_breakage SOURCES test_breakage.cpp LIBS crushdem_breakage crushdem_contact)

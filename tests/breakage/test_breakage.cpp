@@ -6,7 +6,6 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
 #include <filesystem>
 #include <map>
 #include <numbers>
@@ -16,6 +15,7 @@
 
 #include "crushdem/breakage/splitting.hpp"
 #include "crushdem/breakage/strength.hpp"
+#include "crushdem/contact/contact_law.hpp"
 #include "crushdem/core/error.hpp"
 #include "crushdem/geometry/mass_properties.hpp"
 #include "crushdem/geometry/shape_template.hpp"
@@ -481,20 +481,19 @@ TEST(SplitClump, DCycleD1D2D3D1) {
 
 namespace {
 
-// Elastic energy [J] of the two fragments' birth overlap under the linear law
-// of the crushing cases (PFC's deformability, k_n = pi r_min^2 E* / (r_i + r_j),
-// energy k_n delta^2 / 2 per overlapping sub-sphere pair; the engine's
-// ContactKernel::normal_energy, tested against this in test_fragments.cpp).
+// Elastic energy [J] of the two fragments' birth overlap under `kernel`'s law,
+// summed over their overlapping sub-sphere pairs (what the engine adds to
+// BreakReport::overlap_energy at a clump break).
 double birth_overlap_energy(const std::vector<geometry::SubSphere>& a,
-                            const std::vector<geometry::SubSphere>& b, double modulus) {
+                            const std::vector<geometry::SubSphere>& b,
+                            const contact::ContactKernel& kernel) {
+  auto mass = [](double r) { return 2650 * 4.0 / 3.0 * std::numbers::pi * r * r * r; };
   double energy = 0;
   for (const auto& s : a) {
     for (const auto& t : b) {
       const double delta = s.radius + t.radius - norm(s.centre - t.centre);
       if (delta > 0) {
-        const double r_min = std::min(s.radius, t.radius);
-        const double kn = std::numbers::pi * r_min * r_min * modulus / (s.radius + t.radius);
-        energy += 0.5 * kn * delta * delta;
+        energy += kernel.normal_energy(delta, s.radius, t.radius, mass(s.radius), mass(t.radius));
       }
     }
   }
@@ -515,6 +514,11 @@ TEST(SplitClump, TheDCycleFragmentsOverlapLeast) {
   // (docs/validation.md, "Ninth session").
   ShapeSet setup;
   const auto& shapes = setup.clumps.shapes;
+  contact::ContactLawSettings law;  // the crushing cases' [contact]
+  law.law = "linear";
+  law.effective_modulus = 5e9;
+  law.restitution = 0.5;
+  const auto kernel = contact::make_contact_kernel(law);
   std::mt19937 rng(11);
   std::normal_distribution<double> gauss;
   std::map<std::string, double> mean;
@@ -527,14 +531,15 @@ TEST(SplitClump, TheDCycleFragmentsOverlapLeast) {
       const Vec3 n{gauss(rng), gauss(rng), gauss(rng)};
       const auto split = split_clump(shapes, parent, n);
       sum += birth_overlap_energy(world_spheres(shapes, split.fragments[0]),
-                                  world_spheres(shapes, split.fragments[1]), 5e9);
+                                  world_spheres(shapes, split.fragments[1]), *kernel);
     }
     mean[name] = sum / trials;
     testing::Test::RecordProperty(std::string("birth_overlap_energy_") + name,
                                   std::to_string(mean[name]));
   }
   // A sphere's, in closed form: fragments of r = R 2^(-1/3) whose centres are
-  // 2 (R - r) apart, so delta = 2r - 2(R - r) (SplitSphere places them so).
+  // 2 (R - r) apart, so delta = 2r - 2(R - r) (SplitSphere places them so), and
+  // the law's k_n = pi r_min^2 E* / (r_i + r_j) (PFC's deformability).
   const double big = 1e-3;
   const double r = big * std::cbrt(0.5);
   const double delta = 2 * r - 2 * (big - r);
@@ -545,9 +550,6 @@ TEST(SplitClump, TheDCycleFragmentsOverlapLeast) {
   }
   for (const char* d : {"D1", "D2", "D3"}) {
     EXPECT_LT(mean[d], 0.2 * mean["sphere"]) << d;
-  }
-  for (const auto& [name, e] : mean) {
-    std::printf("birth overlap energy %s: %.3f J\n", name.c_str(), e);
   }
 }
 
