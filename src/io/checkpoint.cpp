@@ -207,15 +207,26 @@ Checkpoint capture_checkpoint(const engine::Simulation& sim, std::uint64_t confi
   c.particles = sim.particles();
   c.clumps = sim.clumps();
   c.clumps.shapes.clear();
+  // Only the pairs in contact at the last evaluation, in their order: the
+  // others carry no history (a spring restarts from zero when its pair comes
+  // into contact), and the restart's forced rebuild (align_with_restart) keeps
+  // exactly the touching pairs, so leaving them out changes no bit. With
+  // clumps most candidates are sub-sphere pairs that do not touch (a clump D
+  // run: 3 to 4 candidates a contact).
   const auto& pairs = sim.pair_contacts();
-  c.pairs.i = pairs.i;
-  c.pairs.j = pairs.j;
-  c.pairs.key_i = pairs.key_i;
-  c.pairs.key_j = pairs.key_j;
-  c.pairs.sx = pairs.sx;
-  c.pairs.sy = pairs.sy;
-  c.pairs.sz = pairs.sz;
-  c.pairs.contact_stamp = pairs.contact_stamp;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (!pairs.touching(k)) {
+      continue;
+    }
+    c.pairs.i.push_back(pairs.i[k]);
+    c.pairs.j.push_back(pairs.j[k]);
+    c.pairs.key_i.push_back(pairs.key_i[k]);
+    c.pairs.key_j.push_back(pairs.key_j[k]);
+    c.pairs.sx.push_back(pairs.sx[k]);
+    c.pairs.sy.push_back(pairs.sy[k]);
+    c.pairs.sz.push_back(pairs.sz[k]);
+    c.pairs.contact_stamp.push_back(pairs.contact_stamp[k]);
+  }
   c.pairs.stamp = pairs.stamp;
   c.walls = sim.wall_contacts();
   c.releases = sim.releases();

@@ -171,15 +171,6 @@ void ClumpStore::refresh_member_slots(const ParticleStore& elements) {
   }
 }
 
-void ClumpStore::update_angular_velocity(std::size_t c) {
-  const Quaternion q = orientation(c);
-  const Vec3 lb = q.rotate_inverse({lx[c], ly[c], lz[c]});
-  const Vec3 w = q.rotate({lb.x * ii1[c], lb.y * ii2[c], lb.z * ii3[c]});
-  wx[c] = w.x;
-  wy[c] = w.y;
-  wz[c] = w.z;
-}
-
 void ClumpStore::update_angular_momentum(std::size_t c) {
   const Quaternion q = orientation(c);
   const Vec3 wb = q.rotate_inverse({wx[c], wy[c], wz[c]});

@@ -68,6 +68,14 @@ TEST_P(RestartTest, ContinuesBitForBitFromAMidRunCheckpoint) {
     springs += final_checkpoint.pairs.touching(k) && final_checkpoint.pairs.sx[k] != 0 ? 1 : 0;
   }
   EXPECT_GT(springs, 20u);
+  // Only the contacts are stored (the candidates within the skin that do not
+  // touch carry no history; docs/checkpoints.md), and the restart below still
+  // continues bit for bit.
+  std::size_t not_touching = 0;
+  for (std::size_t k = 0; k < final_checkpoint.pairs.size(); ++k) {
+    not_touching += final_checkpoint.pairs.touching(k) ? 0 : 1;
+  }
+  EXPECT_EQ(not_touching, 0u);
   std::size_t wall_touching = 0;
   for (auto t : final_checkpoint.walls.touching) {
     wall_touching += t;

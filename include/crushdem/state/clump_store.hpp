@@ -98,8 +98,16 @@ public:
   // member_slot from member_handle (after the elements were permuted or removed).
   void refresh_member_slots(const ParticleStore& elements);
 
-  // Angular velocity from the angular momentum: w = R I^-1 R^T L (inertial moments).
-  void update_angular_velocity(std::size_t c);
+  // Angular velocity from the angular momentum: w = R I^-1 R^T L (inertial
+  // moments). Inline: the clump integration calls it for every body and step.
+  void update_angular_velocity(std::size_t c) {
+    const Quaternion q = orientation(c);
+    const Vec3 lb = q.rotate_inverse({lx[c], ly[c], lz[c]});
+    const Vec3 w = q.rotate({lb.x * ii1[c], lb.y * ii2[c], lb.z * ii3[c]});
+    wx[c] = w.x;
+    wy[c] = w.y;
+    wz[c] = w.z;
+  }
   // Angular momentum from the angular velocity: L = R I R^T w (after the
   // inertial moments changed, e.g. density scaling).
   void update_angular_momentum(std::size_t c);
