@@ -140,7 +140,13 @@ engine::SimulationSettings cell_simulation(const io::RunConfig& config, double f
     // the sample's size listed 12 pairs per body at 20,000 bodies, a twentieth
     // 4.3; the run is 30 % faster in spite of more frequent rebuilds:
     // docs/benchmarks.md, "Membrane facet lists by distance, and the crushing skin").
-    s.neighbour_skin = 0.05 * t.d_min;
+    // For clumps, a twentieth of the smallest member's diameter instead: a
+    // member's candidates are the members within the skin, and members are
+    // spaced by their own size (D2: 32 members 0.38 d_e across; a skin of
+    // d_e / 20 listed 34 candidates per contact in the clump D case at 40 MPa,
+    // and the run stepped 1.4-2x slower: docs/benchmarks.md, "The skin of clump
+    // runs").
+    s.neighbour_skin = crushing_skin(config);
   }
   return s;
 }
@@ -972,6 +978,18 @@ double corrected_membrane_pressure(double measured, double target, double pressu
   return std::clamp(pressure * (1 - step), 0.8 * target, 1.25 * target);
 }
 
+double crushing_skin(const io::RunConfig& config) {
+  // The smallest member diameter over its shape's equivalent diameter (1 for
+  // spheres): the length by which a clump's members are spaced.
+  double ratio = 1;
+  for (const auto& shape : load_templates(config)) {
+    for (const auto& sphere : shape.spheres()) {
+      ratio = std::min(ratio, 2 * sphere.radius / shape.equivalent_diameter());
+    }
+  }
+  return 0.05 * config.triaxial->d_min * ratio;
+}
+
 TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& config) {
   std::ostream* log = options.log;
   const auto& t = *config.triaxial;
@@ -1336,8 +1354,9 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
   nlohmann::json summary = {
       {"status", "completed"},
       {"experiment", t.shear ? "isotropic compression, then drained shear, in a triaxial cell"
-                     : protocol.path > 0 ? "isotropic compression, then a stress path, in a triaxial cell"
-                                         : "isotropic compression in a triaxial cell"},
+                     : protocol.path > 0
+                         ? "isotropic compression, then a stress path, in a triaxial cell"
+                         : "isotropic compression in a triaxial cell"},
       {"config", source},
       {"physics_hash", fmt::format("{:016x}", config.physics_hash)},
       {"seed", config.seed},
@@ -1347,6 +1366,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       {"clumps", sim->clumps().size()},
       {"timestep", sim->timestep()},
       {"critical_timestep", sim->critical_timestep()},
+      {"neighbour_skin", sim->settings().neighbour_skin},
       {"steps", steps},
       {"steps_this_run", steps_this_run},
       {"time", sim->time()},

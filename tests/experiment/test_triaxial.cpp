@@ -354,6 +354,29 @@ std::string crushing_config() {
   return text + "[breakage]\nq0 = 0.6e6\nd_ref = 0.002\nseed = 5\npush_force_factor = 1.0\n";
 }
 
+TEST(Triaxial, TheCrushingSkinIsATwentiethOfTheSmallestMember) {
+  // Spheres: d / 20. The D cycle: a twentieth of D2's members, whose radius
+  // 0.75215658165 (box cells) and union volume = its 2 x 4 x 4 box's give
+  // 2 r / d_e = 1.5043 / (6 x 32 / pi)^(1/3) = 0.38190.
+  const fs::path dir = fresh("skin");
+  crushdem::test::write_text(dir / "spheres.toml", crushing_config());
+  EXPECT_DOUBLE_EQ(
+      crushdem::experiment::crushing_skin(crushdem::io::read_run_config(dir / "spheres.toml")),
+      0.05 * 2e-3);
+  const fs::path shapes = fs::path(CRUSHDEM_SOURCE_DIR) / "examples" / "shapes";
+  std::string text = crushing_config();
+  text.replace(text.find("[sample]\n"), 9,
+               "[sample]\nshapes = [\"" + (shapes / "D1.toml").string() + "\", \"" +
+                   (shapes / "D2.toml").string() + "\", \"" + (shapes / "D3.toml").string() +
+                   "\"]\nfractions = [1, 0, 0]\n");
+  crushdem::test::write_text(dir / "d.toml", text);
+  const double d2 = 2 * 0.75215658165 / std::cbrt(6 * 32 / 3.14159265358979);
+  EXPECT_NEAR(d2, 0.38190, 1e-5);
+  EXPECT_NEAR(crushdem::experiment::crushing_skin(crushdem::io::read_run_config(dir / "d.toml")) /
+                  (0.05 * 2e-3 * d2),
+              1, 1e-3);
+}
+
 TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
   const fs::path dir = fresh("crushing");
   const std::string text = crushing_config();
@@ -380,6 +403,10 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
     EXPECT_LT(s.at(row, "v_overlap_star"), 0.05);
   }
   EXPECT_GT(s.at(2, "overlap_energy"), 0.0);
+  // The automatic skin of a crushing run, in summary.json: d / 20.
+  EXPECT_NE(
+      crushdem::test::read_text(dir / "whole/out/summary.json").find("\"neighbour_skin\": 0.0001"),
+      std::string::npos);
   // The PSD of the last stage: every body once, 100 % finer at the top.
   std::istringstream psd(crushdem::test::read_text(dir / "whole/out/psd/stage-002.csv"));
   std::string line;

@@ -54,6 +54,14 @@ struct TriaxialResult {
 double corrected_membrane_pressure(double measured, double target, double pressure,
                                    double servo_error);
 
+// The Verlet skin of a crushing run in the cell when the config leaves
+// simulation.neighbour_skin at 0 (automatic) [m]: a twentieth of the sample's
+// smallest equivalent diameter times the smallest member (sub-sphere) diameter
+// over its shape's equivalent diameter (1 for spheres; 0.382 for the D cycle,
+// D2's members). Fixed for the run, so a restart from fragments gets the same.
+// `config` must hold triaxial settings.
+double crushing_skin(const io::RunConfig& config);
+
 // `config` must hold triaxial settings (read_run_config of a [cell] config).
 TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& config);
 
