@@ -1091,12 +1091,16 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
   const double v_solid = state.v_solid;
   const double cylinder = std::numbers::pi * t.radius * t.radius * t.height;
   if (log != nullptr) {
+    // The sample as the config makes it (a restart of a crushing run holds
+    // fragments too: their count follows), the timestep and the skin.
     *log << fmt::format(
         "triaxial cell: {} {} (d_e {:.4g} to {:.4g} mm) in a cylinder R = {:.4g} mm, "
-        "H = {:.4g} mm: solid fraction {:.3f} as placed; dt = {:.4g} s; {} stages "
-        "{:.4g} to {:.4g} MPa\n",
-        bodies, sim->clumps().empty() ? "spheres" : "clumps", t.d_min * 1e3, t.d_max * 1e3,
-        t.radius * 1e3, t.height * 1e3, v_solid / cylinder, sim->timestep(), t.stresses.size(),
+        "H = {:.4g} mm: solid fraction {:.3f} as placed{}; dt = {:.4g} s, skin {:.3g} um; "
+        "{} stages {:.4g} to {:.4g} MPa\n",
+        t.count, sim->clumps().empty() ? "spheres" : "clumps", t.d_min * 1e3, t.d_max * 1e3,
+        t.radius * 1e3, t.height * 1e3, v_solid / cylinder,
+        bodies != t.count ? fmt::format(", {} bodies now", bodies) : std::string(),
+        sim->timestep(), sim->settings().neighbour_skin * 1e6, t.stresses.size(),
         t.stresses.front() * 1e-6, t.stresses.back() * 1e-6);
     if (!restart.empty()) {
       *log << fmt::format(
