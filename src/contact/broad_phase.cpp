@@ -160,6 +160,8 @@ struct BroadPhase::Impl {
   std::vector<std::uint64_t> by_j;
   std::vector<std::uint32_t> row_start;
 
+  const std::uint32_t* group = nullptr;  // SphereView::group of the build in progress
+
   void build(const SphereView& s);
   void build_grid(const SphereView& s);
   void find_pairs(int threads);
@@ -224,9 +226,10 @@ namespace {
 // candidates. Branch-free: every packed index q is written and the count
 // advances only on a hit, because hits (a fifth to a third of the tests) are
 // too irregular to predict; only the hits are then turned into slot pairs.
+// group (may be null): SphereView::group, by slot.
 inline void test_range(const PackedSphere& a, std::uint32_t slot_a, const PackedSphere* packed,
                        const std::uint32_t* slot, std::uint32_t q0, std::uint32_t q1,
-                       double skin, PairBuffer& out) {
+                       double skin, const std::uint32_t* group, PairBuffer& out) {
   if (q1 <= q0) return;
   if (out.hits.size() < q1 - q0) out.hits.resize(2 * (q1 - q0));
   std::uint32_t* hit_q = out.hits.data();
@@ -241,8 +244,19 @@ inline void test_range(const PackedSphere& a, std::uint32_t slot_a, const Packed
   const std::size_t need = out.used + hits;
   if (need > out.data.size()) out.data.resize(std::max(need, 2 * out.data.size()));
   std::uint64_t* dst = out.data.data() + out.used;
-  for (std::size_t k = 0; k < hits; ++k) dst[k] = ordered_pair(slot_a, slot[hit_q[k]]);
-  out.used = need;
+  if (group == nullptr || group[slot_a] == SphereView::no_group) {
+    for (std::size_t k = 0; k < hits; ++k) dst[k] = ordered_pair(slot_a, slot[hit_q[k]]);
+    out.used = need;
+    return;
+  }
+  const std::uint32_t own = group[slot_a];
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < hits; ++k) {
+    const std::uint32_t b = slot[hit_q[k]];
+    dst[kept] = ordered_pair(slot_a, b);
+    kept += group[b] != own ? 1 : 0;
+  }
+  out.used += kept;
 }
 
 inline int cell_index(double x, double lo, double inv_cell, int dims) {
@@ -430,6 +444,7 @@ void BroadPhase::Impl::find_pairs(int threads) {
   const PackedSphere* P = packed.data();
   const std::uint32_t* S = slot.data();
   const std::uint32_t* start = cell_start.data();
+  const std::uint32_t* G = group;
 
 #pragma omp parallel num_threads(threads)
   {
@@ -458,20 +473,20 @@ void BroadPhase::Impl::find_pairs(int threads) {
         const int xa = std::max(cx - 1, 0);
         const int xb = std::min(cx + 1, nx - 1);
         // The rest of the own cell and the +x cell: one contiguous range.
-        test_range(a, sa, P, S, pu + 1, start[cell(xb, cy, cz) + 1], skin, out);
+        test_range(a, sa, P, S, pu + 1, start[cell(xb, cy, cz) + 1], skin, G, out);
         if (cy + 1 < ny) {
           test_range(a, sa, P, S, start[cell(xa, cy + 1, cz)], start[cell(xb, cy + 1, cz) + 1], skin,
-                     out);
+                     G, out);
         }
         if (cz + 1 < nz) {
           for (int y = std::max(cy - 1, 0); y <= std::min(cy + 1, ny - 1); ++y) {
             test_range(a, sa, P, S, start[cell(xa, y, cz + 1)], start[cell(xb, y, cz + 1) + 1], skin,
-                       out);
+                       G, out);
           }
         }
       } else {
         const std::size_t own = level.cell_offset + cell_of[sa];
-        test_range(a, sa, P, S, pu + 1, start[own + 1], skin, out);
+        test_range(a, sa, P, S, pu + 1, start[own + 1], skin, G, out);
         for (int dz = 0; dz <= 1; ++dz) {
           for (int dy = (dz == 0 ? 0 : -1); dy <= 1; ++dy) {
             for (int dx = (dz == 0 && dy == 0 ? 1 : -1); dx <= 1; ++dx) {
@@ -485,7 +500,7 @@ void BroadPhase::Impl::find_pairs(int threads) {
               const std::int64_t c = find_cell(level, x, y, z);
               if (c < 0) continue;
               const std::size_t at = level.cell_offset + static_cast<std::size_t>(c);
-              test_range(a, sa, P, S, start[at], start[at + 1], skin, out);
+              test_range(a, sa, P, S, start[at], start[at + 1], skin, G, out);
             }
           }
         }
@@ -516,14 +531,14 @@ void BroadPhase::Impl::find_pairs(int threads) {
             if (coarse.dense) {
               const std::size_t row =
                   off + (static_cast<std::size_t>(z) * coarse.dims[1] + y) * coarse.dims[0];
-              test_range(a, sa, P, S, start[row + c0[0]], start[row + c1[0] + 1], skin, out);
+              test_range(a, sa, P, S, start[row + c0[0]], start[row + c1[0] + 1], skin, G, out);
             } else {
               for (int x = c0[0]; x <= c1[0]; ++x) {
                 if (!block_occupied(coarse, x, y, z)) continue;
                 const std::int64_t c = find_cell(coarse, x, y, z);
                 if (c < 0) continue;
                 const std::size_t at = off + static_cast<std::size_t>(c);
-                test_range(a, sa, P, S, start[at], start[at + 1], skin, out);
+                test_range(a, sa, P, S, start[at], start[at + 1], skin, G, out);
               }
             }
           }
@@ -581,6 +596,7 @@ void BroadPhase::Impl::build(const SphereView& s) {
     return;
   }
   build_grid(s);
+  group = s.group;  // read by find_pairs only, during this build
   const int threads = settings.threads > 0 ? settings.threads : omp_get_max_threads();
   find_pairs(std::max(1, threads));
   sort_pairs(n);
@@ -620,8 +636,10 @@ std::vector<CandidatePair> brute_force_pairs(const SphereView& s, double skin) {
   std::vector<CandidatePair> out;
   for (std::size_t i = 0; i < s.count; ++i) {
     for (std::size_t j = i + 1; j < s.count; ++j) {
-      if (within_skin(s.x[i] - s.x[j], s.y[i] - s.y[j], s.z[i] - s.z[j], s.radius[i],
-                      s.radius[j], skin)) {
+      const bool same_group = s.group != nullptr && s.group[i] != SphereView::no_group &&
+                              s.group[i] == s.group[j];
+      if (!same_group && within_skin(s.x[i] - s.x[j], s.y[i] - s.y[j], s.z[i] - s.z[j],
+                                     s.radius[i], s.radius[j], skin)) {
         out.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j)});
       }
     }

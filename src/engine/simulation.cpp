@@ -323,22 +323,12 @@ void Simulation::update_neighbours() {
     if (settings_.spatial_sort) {
       sort_spatially();  // reallocates the arrays: take the view afterwards
     }
-    broad_phase_->build(contact::SphereView{particles_.x.data(), particles_.y.data(),
-                                            particles_.z.data(), particles_.radius.data(),
-                                            particles_.size()});
-    if (clumps_.empty()) {
-      pairs_.reset(broad_phase_->pairs(), particles_);
-    } else {
-      // Sub-spheres of one clump never interact.
-      const auto& owner = particles_.clump;
-      candidates_.clear();
-      for (const auto& pair : broad_phase_->pairs()) {
-        if (owner[pair.i] == state::ParticleStore::no_clump || owner[pair.i] != owner[pair.j]) {
-          candidates_.push_back(pair);
-        }
-      }
-      pairs_.reset(candidates_, particles_);
-    }
+    // Sub-spheres of one clump never interact: the grid leaves their pairs out.
+    static_assert(state::ParticleStore::no_clump == contact::SphereView::no_group);
+    broad_phase_->build(contact::SphereView{
+        particles_.x.data(), particles_.y.data(), particles_.z.data(), particles_.radius.data(),
+        particles_.size(), clumps_.empty() ? nullptr : particles_.clump.data()});
+    pairs_.reset(broad_phase_->pairs(), particles_);
     walls_.reset(particles_, settings_.neighbour_skin);
     std::fill(wall_shift_.begin(), wall_shift_.end(), 0.0);
     x_ref_ = particles_.x;

@@ -114,6 +114,38 @@ INSTANTIATE_TEST_SUITE_P(SizeRatios, BroadPhaseRandom,
                                   (c.skin > 0 ? "_skin" : "_noskin");
                          });
 
+TEST(BroadPhase, SpheresOfOneGroupNeverPair) {
+  // Groups as clumps' members: the spheres in one 20 mm cube share a group,
+  // every fifth sphere is in none. The grid's list equals the brute force's
+  // with groups, and the ungrouped list less its same-group pairs, on 1 and 2
+  // threads, with size ratio 10 (several levels, so coarse searches too).
+  const Spheres s = random_set(3000, 10, 0.6, 77);
+  std::vector<std::uint32_t> group(s.x.size());
+  for (std::size_t i = 0; i < group.size(); ++i) {
+    const auto cell = [](double v) { return static_cast<std::uint32_t>(std::floor(v / 20e-3) + 1000); };
+    group[i] = i % 5 == 0 ? SphereView::no_group
+                          : cell(s.x[i]) * 1000003u + cell(s.y[i]) * 1009u + cell(s.z[i]);
+  }
+  SphereView view = s.view();
+  view.group = group.data();
+  const double skin = 0.5e-3;
+  std::vector<CandidatePair> filtered;
+  std::size_t same = 0;
+  for (const auto& p : brute_force_pairs(s.view(), skin)) {
+    const bool together = group[p.i] != SphereView::no_group && group[p.i] == group[p.j];
+    same += together ? 1 : 0;
+    if (!together) filtered.push_back(p);
+  }
+  ASSERT_GT(same, 500u);  // the groups matter
+  expect_same(brute_force_pairs(view, skin), filtered);
+  for (int threads : {1, 2}) {
+    BroadPhase broad({skin, threads});
+    broad.build(view);
+    expect_sorted_unique(broad.pairs());
+    expect_same(broad.pairs(), filtered);
+  }
+}
+
 TEST(BroadPhase, SparseDomainUsesHashedLevelsAndEqualsBruteForce) {
   // Two dense clusters 10 m apart plus fine fragments scattered over the whole
   // span: the fine levels' bounding boxes hold far more cells than spheres.

@@ -35,6 +35,12 @@ struct SphereView {
   const double* z;
   const double* radius;
   std::size_t count;
+  // Optional: two spheres of the same group never pair, unless the group is
+  // no_group (a clump's members: ParticleStore::clump, whose "no clump" is
+  // the same value). Filtered before the pairs are sorted, so a clump's many
+  // members cost the build their distance tests only.
+  const std::uint32_t* group = nullptr;
+  static constexpr std::uint32_t no_group = 0xFFFFFFFFu;
 };
 
 class BroadPhase {
@@ -66,6 +72,6 @@ private:
 };
 
 // Reference: all pairs with gap < skin by brute force, O(N^2), sorted (tests only).
-std::vector<CandidatePair> brute_force_pairs(const SphereView& spheres, double skin);
+std::vector<CandidatePair> brute_force_pairs(const SphereView& spheres, double skin);  // honours group
 
 }  // namespace crushdem::contact

@@ -301,7 +301,6 @@ private:
   std::unique_ptr<contact::ContactKernel> kernel_;
   std::unique_ptr<contact::BroadPhase> broad_phase_;
   contact::PairContacts pairs_;
-  std::vector<contact::CandidatePair> candidates_;  // with clumps: the list without same-clump pairs
   contact::WallContacts walls_;
   std::vector<double> wall_shift_;  // wall displacement since the last rebuild [m]
   std::vector<double> x_ref_, y_ref_, z_ref_;  // positions at the last rebuild [m]
