@@ -160,11 +160,9 @@ struct BroadPhase::Impl {
   std::vector<std::uint64_t> by_j;
   std::vector<std::uint32_t> row_start;
 
-  const std::uint32_t* group = nullptr;  // SphereView::group of the build in progress
-
   void build(const SphereView& s);
   void build_grid(const SphereView& s);
-  void find_pairs(int threads);
+  void find_pairs(int threads, const std::uint32_t* group);  // group: SphereView::group
   void sort_pairs(std::size_t count);
 
   // Cell id of (cx, cy, cz) in a hashed level, or -1 if the cell is empty.
@@ -435,7 +433,7 @@ void BroadPhase::Impl::build_grid(const SphereView& s) {
   }
 }
 
-void BroadPhase::Impl::find_pairs(int threads) {
+void BroadPhase::Impl::find_pairs(int threads, const std::uint32_t* group) {
   const double skin = settings.skin;
   const auto n_levels = static_cast<int>(levels.size());
   const auto n = static_cast<std::int64_t>(packed.size());
@@ -444,7 +442,6 @@ void BroadPhase::Impl::find_pairs(int threads) {
   const PackedSphere* P = packed.data();
   const std::uint32_t* S = slot.data();
   const std::uint32_t* start = cell_start.data();
-  const std::uint32_t* G = group;
 
 #pragma omp parallel num_threads(threads)
   {
@@ -473,20 +470,20 @@ void BroadPhase::Impl::find_pairs(int threads) {
         const int xa = std::max(cx - 1, 0);
         const int xb = std::min(cx + 1, nx - 1);
         // The rest of the own cell and the +x cell: one contiguous range.
-        test_range(a, sa, P, S, pu + 1, start[cell(xb, cy, cz) + 1], skin, G, out);
+        test_range(a, sa, P, S, pu + 1, start[cell(xb, cy, cz) + 1], skin, group, out);
         if (cy + 1 < ny) {
           test_range(a, sa, P, S, start[cell(xa, cy + 1, cz)], start[cell(xb, cy + 1, cz) + 1], skin,
-                     G, out);
+                     group, out);
         }
         if (cz + 1 < nz) {
           for (int y = std::max(cy - 1, 0); y <= std::min(cy + 1, ny - 1); ++y) {
             test_range(a, sa, P, S, start[cell(xa, y, cz + 1)], start[cell(xb, y, cz + 1) + 1], skin,
-                       G, out);
+                       group, out);
           }
         }
       } else {
         const std::size_t own = level.cell_offset + cell_of[sa];
-        test_range(a, sa, P, S, pu + 1, start[own + 1], skin, G, out);
+        test_range(a, sa, P, S, pu + 1, start[own + 1], skin, group, out);
         for (int dz = 0; dz <= 1; ++dz) {
           for (int dy = (dz == 0 ? 0 : -1); dy <= 1; ++dy) {
             for (int dx = (dz == 0 && dy == 0 ? 1 : -1); dx <= 1; ++dx) {
@@ -500,7 +497,7 @@ void BroadPhase::Impl::find_pairs(int threads) {
               const std::int64_t c = find_cell(level, x, y, z);
               if (c < 0) continue;
               const std::size_t at = level.cell_offset + static_cast<std::size_t>(c);
-              test_range(a, sa, P, S, start[at], start[at + 1], skin, G, out);
+              test_range(a, sa, P, S, start[at], start[at + 1], skin, group, out);
             }
           }
         }
@@ -531,14 +528,14 @@ void BroadPhase::Impl::find_pairs(int threads) {
             if (coarse.dense) {
               const std::size_t row =
                   off + (static_cast<std::size_t>(z) * coarse.dims[1] + y) * coarse.dims[0];
-              test_range(a, sa, P, S, start[row + c0[0]], start[row + c1[0] + 1], skin, G, out);
+              test_range(a, sa, P, S, start[row + c0[0]], start[row + c1[0] + 1], skin, group, out);
             } else {
               for (int x = c0[0]; x <= c1[0]; ++x) {
                 if (!block_occupied(coarse, x, y, z)) continue;
                 const std::int64_t c = find_cell(coarse, x, y, z);
                 if (c < 0) continue;
                 const std::size_t at = off + static_cast<std::size_t>(c);
-                test_range(a, sa, P, S, start[at], start[at + 1], skin, G, out);
+                test_range(a, sa, P, S, start[at], start[at + 1], skin, group, out);
               }
             }
           }
@@ -596,9 +593,8 @@ void BroadPhase::Impl::build(const SphereView& s) {
     return;
   }
   build_grid(s);
-  group = s.group;  // read by find_pairs only, during this build
   const int threads = settings.threads > 0 ? settings.threads : omp_get_max_threads();
-  find_pairs(std::max(1, threads));
+  find_pairs(std::max(1, threads), s.group);
   sort_pairs(n);
 }
 

@@ -211,8 +211,8 @@ Checkpoint capture_checkpoint(const engine::Simulation& sim, std::uint64_t confi
   // others carry no history (a spring restarts from zero when its pair comes
   // into contact), and the restart's forced rebuild (align_with_restart) keeps
   // exactly the touching pairs, so leaving them out changes no bit. With
-  // clumps most candidates are sub-sphere pairs that do not touch (a clump D
-  // run: 3 to 4 candidates a contact).
+  // clumps most candidates are sub-sphere pairs that do not touch (the clump D
+  // case at 40 MPa: 3.47M candidates for 102,502 contacts).
   const auto& pairs = sim.pair_contacts();
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     if (!pairs.touching(k)) {
