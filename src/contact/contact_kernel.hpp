@@ -75,6 +75,59 @@ inline Vec3 tangential_force(double& sx, double& sy, double& sz, const Vec3& n, 
   return {slip ? limited.x : ft.x, slip ? limited.y : ft.y, slip ? limited.z : ft.z};
 }
 
+// The law on one chunk of gathered contacts (pair_forces' pass 2, phase b): rows
+// in[0..2] x_j - x_i, in[3..4] r_i, r_j, in[5..7] v_i - v_j, in[8..10]
+// r_i w_i + r_j w_j, in[11] rest overlap, in[12..14] the spring (updated in place),
+// in[15..16] m_i, m_j; out cf[0..2] the force on i, cf[3..5] and cf[6..8] the
+// torques on i and j. Contiguous rows and no write to a sphere, so the loop
+// vectorises (GCC, -march=native: 8 contacts a vector with AVX-512).
+inline constexpr std::size_t kernel_chunk = 64;
+template <class Law, bool WithRest>
+void law_chunk(const Law& shared_law, std::size_t len, double (*__restrict in)[kernel_chunk],
+               double (*__restrict cf)[kernel_chunk], double dt) {
+  // A local copy: its parameters are then values the loop may read under a mask
+  // (the vectoriser cannot mask-load a member through a reference).
+  const Law law = shared_law;
+  for (std::size_t q = 0; q < len; ++q) {
+    const double dx = in[0][q];
+    const double dy = in[1][q];
+    const double dz = in[2][q];
+    const double ra = in[3][q];
+    const double rb = in[4][q];
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    const double inv_d = 1.0 / std::sqrt(d2);
+    const double d = d2 * inv_d;
+    const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
+    const Vec3 w_lever{in[8][q], in[9][q], in[10][q]};
+    const Vec3 vc = Vec3{in[5][q], in[6][q], in[7][q]} + cross(w_lever, n);
+    const double vn = dot(vc, n);
+    const Vec3 vt = vc - vn * n;
+    // Clamped: pass 1 compared squares, so rounding can put d a hair past
+    // the sum (and a law's sqrt(delta) must never see a negative overlap).
+    const double overlap = std::max(WithRest ? (ra + rb - in[11][q]) - d : ra + rb - d, 0.0);
+    const NormalResponse r = law.normal(ContactState{overlap, vn, ra, rb, in[15][q], in[16][q]});
+    double ssx = in[12][q];
+    double ssy = in[13][q];
+    double ssz = in[14][q];
+    const Vec3 ft = tangential_force(ssx, ssy, ssz, n, vt, r.tangential_stiffness,
+                                     law.friction * r.normal_force, dt);
+    in[12][q] = ssx;
+    in[13][q] = ssy;
+    in[14][q] = ssz;
+    const Vec3 f = ft - r.normal_force * n;
+    const Vec3 c = cross(n, ft);
+    cf[0][q] = f.x;
+    cf[1][q] = f.y;
+    cf[2][q] = f.z;
+    cf[3][q] = ra * c.x;
+    cf[4][q] = ra * c.y;
+    cf[5][q] = ra * c.z;
+    cf[6][q] = rb * c.x;
+    cf[7][q] = rb * c.y;
+    cf[8][q] = rb * c.z;
+  }
+}
+
 // Pair forces, into the particles' force and torque arrays (zeroed by the
 // caller). Thread t takes the t-th static block of the candidates, sorted by
 // (i, j): its first sphere slot is S_t, and later threads only ever write slots
@@ -173,52 +226,78 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
       }
       return direct;
     };
-    // The last thread (and a single one) writes only its own slots: a loop
-    // without the destination choice.
+    // Pass 2 in chunks of `kernel_chunk` overlapping candidates, three phases each:
+    //   a. gather: the pair's relative position and velocity, radii, lever-arm spin,
+    //      spring (zero for a new contact) and masses, into contiguous rows;
+    //   b. law_chunk: the law and the spring on those rows (vectorised: no gathers,
+    //      no write to a sphere);
+    //   c. scatter: springs back by pair, forces and torques onto both spheres in
+    //      the candidates' order (so the sums' order is the one-contact-at-a-time
+    //      loop's). The last thread (and a single one) writes only its own slots:
+    //      a loop without the destination choice.
+    constexpr std::size_t chunk = kernel_chunk;
+    alignas(64) double in[17][chunk];
+    alignas(64) double cf[9][chunk];
+    // A law that ignores the masses reads ones (defined values, never gathered).
+    const bool with_mass = law.uses_mass();
+    if (!with_mass) {
+      std::fill_n(in[15], chunk, 1.0);
+      std::fill_n(in[16], chunk, 1.0);
+    }
     auto evaluate = [&](auto buffered) {
-      for (std::size_t m = 0; m < active_count; ++m) {
-        const std::uint32_t k = active[m];
-        const std::uint32_t a = pi[k];
-        const std::uint32_t b = pj[k];
-        const double dx = x[b] - x[a];
-        const double dy = y[b] - y[a];
-        const double dz = z[b] - z[a];
-        const double ra = rad[a];
-        const double rb = rad[b];
-        const double d2 = dx * dx + dy * dy + dz * dz;
-        const double inv_d = 1.0 / std::sqrt(d2);
-        const double d = d2 * inv_d;
-        const Vec3 n{dx * inv_d, dy * inv_d, dz * inv_d};
-        const Vec3 w_lever{ra * wx[a] + rb * wx[b], ra * wy[a] + rb * wy[b], ra * wz[a] + rb * wz[b]};
-        const Vec3 vc = Vec3{vx[a] - vx[b], vy[a] - vy[b], vz[a] - vz[b]} + cross(w_lever, n);
-        const double vn = dot(vc, n);
-        const Vec3 vt = vc - vn * n;
-        // Clamped: pass 1 compared squares, so rounding can put d a hair past
-        // the sum (and a law's sqrt(delta) must never see a negative overlap).
-        const double overlap = std::max(WithRest ? (ra + rb - rest[k]) - d : ra + rb - d, 0.0);
-        const NormalResponse r = law.normal(ContactState{overlap, vn, ra, rb, mass[a], mass[b]});
-        if (stamp[k] != previous) {  // a new contact: its spring starts at zero
-          sx[k] = sy[k] = sz[k] = 0;
+      for (std::size_t m0 = 0; m0 < active_count; m0 += chunk) {
+        const std::size_t len = std::min(chunk, active_count - m0);
+        for (std::size_t q = 0; q < len; ++q) {
+          const std::uint32_t k = active[m0 + q];
+          const std::uint32_t a = pi[k];
+          const std::uint32_t b = pj[k];
+          const double ra = rad[a];
+          const double rb = rad[b];
+          in[0][q] = x[b] - x[a];
+          in[1][q] = y[b] - y[a];
+          in[2][q] = z[b] - z[a];
+          in[3][q] = ra;
+          in[4][q] = rb;
+          in[5][q] = vx[a] - vx[b];
+          in[6][q] = vy[a] - vy[b];
+          in[7][q] = vz[a] - vz[b];
+          in[8][q] = ra * wx[a] + rb * wx[b];
+          in[9][q] = ra * wy[a] + rb * wy[b];
+          in[10][q] = ra * wz[a] + rb * wz[b];
+          in[11][q] = WithRest ? rest[k] : 0.0;
+          const bool fresh = stamp[k] != previous;
+          stamp[k] = current;
+          in[12][q] = fresh ? 0.0 : sx[k];
+          in[13][q] = fresh ? 0.0 : sy[k];
+          in[14][q] = fresh ? 0.0 : sz[k];
+          if (with_mass) {
+            in[15][q] = mass[a];
+            in[16][q] = mass[b];
+          }
         }
-        stamp[k] = current;
-        const Vec3 ft = tangential_force(sx[k], sy[k], sz[k], n, vt, r.tangential_stiffness,
-                                         law.friction * r.normal_force, dt);
-        const Vec3 f = ft - r.normal_force * n;
-        const Vec3 c = cross(n, ft);
-        double* const* to_a = destination(a, buffered);
-        double* const* to_b = destination(b, buffered);
-        to_a[0][a] += f.x;
-        to_a[1][a] += f.y;
-        to_a[2][a] += f.z;
-        to_a[3][a] += ra * c.x;
-        to_a[4][a] += ra * c.y;
-        to_a[5][a] += ra * c.z;
-        to_b[0][b] -= f.x;
-        to_b[1][b] -= f.y;
-        to_b[2][b] -= f.z;
-        to_b[3][b] += rb * c.x;
-        to_b[4][b] += rb * c.y;
-        to_b[5][b] += rb * c.z;
+        law_chunk<Law, WithRest>(law, len, in, cf, dt);
+        for (std::size_t q = 0; q < len; ++q) {
+          const std::uint32_t k = active[m0 + q];
+          const std::uint32_t a = pi[k];
+          const std::uint32_t b = pj[k];
+          sx[k] = in[12][q];
+          sy[k] = in[13][q];
+          sz[k] = in[14][q];
+          double* const* to_a = destination(a, buffered);
+          double* const* to_b = destination(b, buffered);
+          to_a[0][a] += cf[0][q];
+          to_a[1][a] += cf[1][q];
+          to_a[2][a] += cf[2][q];
+          to_a[3][a] += cf[3][q];
+          to_a[4][a] += cf[4][q];
+          to_a[5][a] += cf[5][q];
+          to_b[0][b] -= cf[0][q];
+          to_b[1][b] -= cf[1][q];
+          to_b[2][b] -= cf[2][q];
+          to_b[3][b] += cf[6][q];
+          to_b[4][b] += cf[7][q];
+          to_b[5][b] += cf[8][q];
+        }
       }
     };
     if (own_end < n_particles) {

@@ -300,3 +300,153 @@ TEST(SpatialSort, SameTrajectoriesToRoundingAndNeighboursNearInMemory) {
         << threads << " threads";
   }
 }
+
+namespace {
+
+// The pair kernel evaluates the overlapping candidates in chunks (gather, the law
+// vectorised over a chunk, scatter); `pair_kernel_run` evaluates `pairs` twice (the
+// second time with the springs of the first) and adds the threads' buffers.
+struct KernelResult {
+  std::vector<double> force[6];   // fx, fy, fz, tx, ty, tz by slot
+  std::vector<double> spring[3];  // by pair
+};
+
+KernelResult pair_kernel_run(const crushdem::contact::ContactKernel& kernel, ParticleStore p,
+                             crushdem::contact::PairContacts& pairs, int threads) {
+  KernelResult out;
+  for (int evaluation = 0; evaluation < 2; ++evaluation) {
+    for (auto* f : {&p.fx, &p.fy, &p.fz, &p.tx, &p.ty, &p.tz}) {
+      std::fill(f->begin(), f->end(), 0.0);
+    }
+    kernel.pair_forces(p, pairs, 1e-6, threads);
+    for (auto& a : pairs.per_thread) {
+      for (const std::uint32_t s : a.slots) {
+        p.fx[s] += a.fx[s];
+        p.fy[s] += a.fy[s];
+        p.fz[s] += a.fz[s];
+        p.tx[s] += a.tx[s];
+        p.ty[s] += a.ty[s];
+        p.tz[s] += a.tz[s];
+        a.fx[s] = a.fy[s] = a.fz[s] = a.tx[s] = a.ty[s] = a.tz[s] = 0;
+        a.touched[s] = 0;
+      }
+      a.slots.clear();
+    }
+  }
+  out.force[0] = p.fx;
+  out.force[1] = p.fy;
+  out.force[2] = p.fz;
+  out.force[3] = p.tx;
+  out.force[4] = p.ty;
+  out.force[5] = p.tz;
+  out.spring[0] = pairs.sx;
+  out.spring[1] = pairs.sy;
+  out.spring[2] = pairs.sz;
+  return out;
+}
+
+}  // namespace
+
+// Each sphere's force and torque and each pair's spring from the chunked kernel
+// must be those of every pair evaluated alone (a chunk of one), for both laws,
+// with and without the fragments' rest overlaps, on one and two threads, over a
+// list of several chunks and a remainder.
+TEST(PairKernel, ChunksGiveEachPairItsOwnForceAndSpring) {
+  using crushdem::contact::CandidatePair;
+  using crushdem::contact::PairContacts;
+  ParticleStore p;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> position(0.0, 0.012);
+  std::uniform_real_distribution<double> size(0.6e-3, 1.6e-3);
+  std::uniform_real_distribution<double> speed(-0.05, 0.05);
+  std::uniform_real_distribution<double> spin(-40.0, 40.0);
+  for (int k = 0; k < 160; ++k) {
+    p.add({.x = position(rng),
+           .y = position(rng),
+           .z = position(rng),
+           .vx = speed(rng),
+           .vy = speed(rng),
+           .vz = speed(rng),
+           .wx = spin(rng),
+           .wy = spin(rng),
+           .wz = spin(rng),
+           .radius = size(rng),
+           .density = 2650});
+  }
+  std::vector<CandidatePair> candidates;  // every pair within 0.2 mm of touching
+  std::size_t touching = 0;
+  for (std::uint32_t i = 0; i < p.size(); ++i) {
+    for (std::uint32_t j = i + 1; j < p.size(); ++j) {
+      const double d = std::hypot(p.x[j] - p.x[i], p.y[j] - p.y[i], p.z[j] - p.z[i]);
+      const double gap = d - p.radius[i] - p.radius[j];
+      if (gap < 2e-4) {
+        candidates.push_back({i, j});
+        touching += gap < 0 ? 1 : 0;
+      }
+    }
+  }
+  ASSERT_GT(touching, 3 * 64U);  // several chunks and a remainder
+  ASSERT_NE(touching % 64, 0U);
+
+  crushdem::contact::ContactLawSettings linear;
+  linear.normal_stiffness = 2e5;
+  linear.normal_damping = 0.3;
+  linear.friction = 0.4;
+  crushdem::contact::ContactLawSettings linear_restitution;
+  linear_restitution.effective_modulus = 1e8;
+  linear_restitution.restitution = 0.6;
+  crushdem::contact::ContactLawSettings hertz;
+  hertz.law = "hertz_mindlin";
+  hertz.shear_modulus = 1e8;
+  hertz.restitution = 0.7;
+  for (const auto& law : {linear, linear_restitution, hertz}) {
+    const auto kernel = crushdem::contact::make_contact_kernel(law);
+    for (const bool with_rest : {false, true}) {
+      for (const int threads : {1, 2}) {
+        SCOPED_TRACE(law.law + (law.restitution > 0 ? " e" : "") + (with_rest ? " rest" : "") +
+                     " threads " + std::to_string(threads));
+        PairContacts all;
+        all.reset(candidates, p);
+        if (with_rest) {
+          all.rest_overlap.resize(all.size());
+          for (std::size_t k = 0; k < all.size(); ++k) {
+            all.rest_overlap[k] = k % 3 == 0 ? 1e-5 * static_cast<double>(k % 7) : 0.0;
+          }
+        }
+        const KernelResult chunked = pair_kernel_run(*kernel, p, all, threads);
+        // Reference: each pair alone; its contributions summed in the list's order.
+        KernelResult alone;
+        for (auto& f : alone.force) {
+          f.assign(p.size(), 0.0);
+        }
+        double largest[2] = {0, 0};  // force, torque
+        std::size_t contributing = 0;
+        for (std::size_t k = 0; k < all.size(); ++k) {
+          PairContacts one;
+          one.reset({candidates[k]}, p);
+          if (with_rest) {
+            one.rest_overlap = {all.rest_overlap[k]};
+          }
+          const KernelResult r = pair_kernel_run(*kernel, p, one, 1);
+          for (const std::uint32_t s : {candidates[k].i, candidates[k].j}) {
+            for (int c = 0; c < 6; ++c) {
+              alone.force[c][s] += r.force[c][s];
+              largest[c / 3] = std::max(largest[c / 3], std::abs(r.force[c][s]));
+            }
+          }
+          contributing += r.force[0][candidates[k].i] != 0 ? 1 : 0;
+          for (int c = 0; c < 3; ++c) {
+            EXPECT_NEAR(chunked.spring[c][k], r.spring[c][0], 1e-12 * 2e-4) << "pair " << k;
+          }
+        }
+        ASSERT_GT(contributing, 3 * 64U / 2);
+        for (std::size_t s = 0; s < p.size(); ++s) {
+          for (int c = 0; c < 6; ++c) {
+            ASSERT_NEAR(chunked.force[c][s], alone.force[c][s], 1e-12 * largest[c / 3])
+                << "sphere " << s << " component " << c;
+          }
+        }
+      }
+    }
+  }
+}

@@ -34,6 +34,8 @@ struct HertzMindlinLaw {
     return {fn > 0 ? fn : 0.0, 8 * effective_shear * root};
   }
 
+  [[nodiscard]] static bool uses_mass() { return true; }
+
   [[nodiscard]] double max_stiffness(double radius, double /*mass*/) const {
     // Normal tangent stiffness dF/d(delta) = 2 E* sqrt(R* delta) with a wall at
     // an overlap of 1% of the radius (far beyond a quasi-static contact).

@@ -23,8 +23,6 @@ struct LinearLaw {
       const double l = std::log(restitution);
       zeta = -l / std::sqrt(std::numbers::pi * std::numbers::pi + l * l);
     }
-    constant = fixed_kn > 0 && zeta == 0;
-    constant_kt = fixed_kt > 0 ? fixed_kt : fixed_kn / stiffness_ratio;
   }
 
   // k_n of a pair (wall: radius_j infinite).
@@ -38,21 +36,21 @@ struct LinearLaw {
     return std::numbers::pi * rmin * rmin * modulus / length;
   }
 
+  // Without branches (selects only), so that the kernel's chunk loop vectorises; with fixed
+  // stiffnesses and absolute damping (the benchmark cases) the same operations as
+  // F = k_n delta + c_n v.
   [[nodiscard]] detail::NormalResponse normal(const detail::ContactState& c) const {
-    if (constant) {  // fixed stiffnesses and absolute damping: the benchmark cases
-      const double fn = fixed_kn * c.overlap + absolute_damping * c.approach_speed;
-      return {fn > 0 ? fn : 0.0, constant_kt};
-    }
-    const double kn = normal_stiffness(c.radius_i, c.radius_j);
+    const double kn = fixed_kn > 0 ? fixed_kn : normal_stiffness(c.radius_i, c.radius_j);
     const double kt = fixed_kt > 0 ? fixed_kt : kn / stiffness_ratio;
-    double cn = absolute_damping;
-    if (zeta > 0) {
-      const double m_eff = std::isinf(c.mass_j) ? c.mass_i : c.mass_i * c.mass_j / (c.mass_i + c.mass_j);
-      cn = 2 * zeta * std::sqrt(m_eff * kn);
-    }
+    const bool wall = std::isinf(c.mass_j);
+    const double m_eff = wall ? c.mass_i : c.mass_i * c.mass_j / (c.mass_i + c.mass_j);
+    const double cn = zeta > 0 ? 2 * zeta * std::sqrt(m_eff * kn) : absolute_damping;
     const double fn = kn * c.overlap + cn * c.approach_speed;
     return {fn > 0 ? fn : 0.0, kt};
   }
+
+  // The masses matter only to the damping from a restitution coefficient.
+  [[nodiscard]] bool uses_mass() const { return zeta > 0; }
 
   [[nodiscard]] double max_stiffness(double radius, double /*mass*/) const {
     // The stiffest contact of a sphere: with a wall (modulus mode) or any pair (fixed).
@@ -72,8 +70,6 @@ struct LinearLaw {
   double absolute_damping;
   double restitution;
   double zeta = 0;
-  bool constant = false;  // k_n, k_t and c_n do not depend on the pair
-  double constant_kt = 0;
 };
 
 }  // namespace
