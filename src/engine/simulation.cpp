@@ -4,6 +4,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -431,6 +432,52 @@ namespace {
 // lets the sign lag half a step behind the force, which pumps energy into stiff
 // near-equilibrium contacts: an undamped mode grew x1.7 per 5 ms in a settled
 // bed at safety factor 0.2.)
+// The slot arrays of a ParticleStore as raw pointers, for the integration's sweeps:
+// loads of a std::vector's data pointer under a condition (local damping, a
+// clump's members) keep a loop scalar; pointers held in locals do not. Kick's
+// templates take it in place of the store (the same member names).
+struct SlotArrays {
+  double* x;
+  double* y;
+  double* z;
+  double* vx;
+  double* vy;
+  double* vz;
+  double* wx;
+  double* wy;
+  double* wz;
+  double* fx;
+  double* fy;
+  double* fz;
+  double* tx;
+  double* ty;
+  double* tz;
+  const double* mass;
+  const double* inv_inertial_mass;
+  const double* inv_inertial_moment;
+  const std::uint32_t* clump;
+  explicit SlotArrays(state::ParticleStore& p)
+      : x(p.x.data()),
+        y(p.y.data()),
+        z(p.z.data()),
+        vx(p.vx.data()),
+        vy(p.vy.data()),
+        vz(p.vz.data()),
+        wx(p.wx.data()),
+        wy(p.wy.data()),
+        wz(p.wz.data()),
+        fx(p.fx.data()),
+        fy(p.fy.data()),
+        fz(p.fz.data()),
+        tx(p.tx.data()),
+        ty(p.ty.data()),
+        tz(p.tz.data()),
+        mass(p.mass.data()),
+        inv_inertial_mass(p.inv_inertial_mass.data()),
+        inv_inertial_moment(p.inv_inertial_moment.data()),
+        clump(p.clump.data()) {}
+};
+
 struct Kick {
   double alpha;
   template <class Store>
@@ -477,6 +524,44 @@ struct Kick {
   }
 };
 
+// kick_drift_and_clear's loop over one thread's slots [begin, end); returns the
+// largest squared displacement from (xr, yr, zr) if Tracked. Everything arrives by
+// value (the arrays as raw pointers): a load through a reference or a vector's
+// data pointer under a condition (local damping, a clump's members) would keep the
+// loop scalar. The maximum is kept as the bits of a double >= 0 (ordered as the
+// values are): an integer maximum, which vectorises.
+template <bool WithClumps, bool SecondHalfPending, bool Tracked>
+double kick_drift_sweep(SlotArrays q, const double* __restrict xr, const double* __restrict yr,
+                        const double* __restrict zr, const Kick k, const Vec3 gravity,
+                        const double half_dt, const double dt, std::int64_t begin,
+                        std::int64_t end) {
+  std::uint64_t max_bits = 0;
+  // Each slot's arrays are distinct (no slot reads another's): without the pragma
+  // GCC wants more run-time alias checks than it allows (15 written arrays).
+#pragma GCC ivdep
+  for (std::int64_t i = begin; i < end; ++i) {
+    // A clump's sub-sphere is moved by move_clumps(): only its forces are cleared.
+    if (!WithClumps || q.clump[i] == state::ParticleStore::no_clump) {
+      if constexpr (SecondHalfPending) {
+        k.finish(q, i, gravity, half_dt);  // the last step's end
+      }
+      k.plain(q, i, half_dt);
+      q.x[i] += dt * q.vx[i];
+      q.y[i] += dt * q.vy[i];
+      q.z[i] += dt * q.vz[i];
+    }
+    q.fx[i] = q.fy[i] = q.fz[i] = 0;
+    q.tx[i] = q.ty[i] = q.tz[i] = 0;
+    if constexpr (Tracked) {
+      const double dx = q.x[i] - xr[i];
+      const double dy = q.y[i] - yr[i];
+      const double dz = q.z[i] - zr[i];
+      max_bits = std::max(max_bits, std::bit_cast<std::uint64_t>(dx * dx + dy * dy + dz * dz));
+    }
+  }
+  return std::bit_cast<double>(max_bits);
+}
+
 }  // namespace
 
 // First half: kick with the last step's forces, drift, and clear the force
@@ -496,27 +581,13 @@ void Simulation::kick_drift_and_clear(double half_dt) {
 #pragma omp parallel num_threads(settings_.threads) reduction(max : max_d2)
   {
     const auto [begin, end] = thread_slots(n);
-    for (std::int64_t i = begin; i < end; ++i) {
-      if constexpr (WithClumps) {
-        if (p.clump[i] != state::ParticleStore::no_clump) {
-          p.fx[i] = p.fy[i] = p.fz[i] = 0;  // a sub-sphere: moved by move_clumps()
-          p.tx[i] = p.ty[i] = p.tz[i] = 0;
-          continue;
-        }
-      }
-      if constexpr (SecondHalfPending) {
-        kick.finish(p, i, g, half_dt);  // the last step's end
-      }
-      kick.plain(p, i, half_dt);
-      p.x[i] += dt * p.vx[i];
-      p.y[i] += dt * p.vy[i];
-      p.z[i] += dt * p.vz[i];
-      p.fx[i] = p.fy[i] = p.fz[i] = 0;
-      p.tx[i] = p.ty[i] = p.tz[i] = 0;
-      if (track) {
-        max_d2 = std::max(max_d2, squared_displacement(static_cast<std::size_t>(i)));
-      }
-    }
+    const double thread_max2 =
+        track ? kick_drift_sweep<WithClumps, SecondHalfPending, true>(
+                    SlotArrays(p), x_ref_.data(), y_ref_.data(), z_ref_.data(), kick, g, half_dt,
+                    dt, begin, end)
+              : kick_drift_sweep<WithClumps, SecondHalfPending, false>(
+                    SlotArrays(p), nullptr, nullptr, nullptr, kick, g, half_dt, dt, begin, end);
+    max_d2 = std::max(max_d2, thread_max2);
   }
   max_displacement2_ = max_d2;
   for (std::size_t w = 0; w < walls_.walls.size(); ++w) {
