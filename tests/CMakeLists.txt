@@ -32,3 +32,12 @@ if(EXISTS /usr/bin/python3)
   add_test(NAME tools.paper_report
            COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/test_paper_report.py)
 endif()
+
+# The hot loops' vectorisation (GCC, optimised builds): the speed figures of
+# docs/benchmarks.md rest on it, and a change to a law or to the integration can
+# make GCC fall back to scalar code without a warning (docs/physics.md).
+if(EXISTS /usr/bin/python3 AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_BUILD_TYPE STREQUAL "Release")
+  add_test(NAME build.vectorised
+           COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/check_vectorised.py ${PROJECT_BINARY_DIR})
+  set_tests_properties(build.vectorised PROPERTIES SKIP_RETURN_CODE 77)
+endif()

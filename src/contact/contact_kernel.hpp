@@ -88,6 +88,7 @@ void law_chunk(const Law& shared_law, std::size_t len, double (*__restrict in)[k
   // A local copy: its parameters are then values the loop may read under a mask
   // (the vectoriser cannot mask-load a member through a reference).
   const Law law = shared_law;
+  // vectorised loop: law_chunk (tools/check_vectorised.py, ctest build.vectorised)
   for (std::size_t q = 0; q < len; ++q) {
     const double dx = in[0][q];
     const double dy = in[1][q];

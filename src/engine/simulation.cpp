@@ -538,6 +538,7 @@ double kick_drift_sweep(SlotArrays q, const double* __restrict xr, const double*
   std::uint64_t max_bits = 0;
   // Each slot's arrays are distinct (no slot reads another's): without the pragma
   // GCC wants more run-time alias checks than it allows (15 written arrays).
+// vectorised loop: kick_drift_sweep (tools/check_vectorised.py, ctest build.vectorised)
 #pragma GCC ivdep
   for (std::int64_t i = begin; i < end; ++i) {
     // A clump's sub-sphere is moved by move_clumps(): only its forces are cleared.

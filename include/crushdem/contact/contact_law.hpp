@@ -4,9 +4,9 @@
 // normal force and a tangential stiffness; the shared kernel
 // (src/contact/contact_kernel.hpp) adds the tangential spring with history,
 // Coulomb slip and the torques, for particle pairs and for walls alike. A law's
-// normal() is written without branches (selects only), so that the kernel's
-// chunk loop vectorises, and its uses_mass() says whether it reads the masses
-// (docs/physics.md, "How the pair kernel runs").
+// normal() is written with selects, so that the kernel's chunk loop vectorises
+// (ctest build.vectorised checks it), and its uses_mass() says whether it reads
+// the masses (docs/physics.md, "How the pair kernel runs").
 //
 //   linear         PFC's linear model: F_n = k_n delta + c_n v_n (clamped >= 0).
 //                  k_n fixed [N/m], or from an effective modulus E* (PFC

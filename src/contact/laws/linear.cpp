@@ -36,9 +36,9 @@ struct LinearLaw {
     return std::numbers::pi * rmin * rmin * modulus / length;
   }
 
-  // Without branches (selects only), so that the kernel's chunk loop vectorises; with fixed
-  // stiffnesses and absolute damping (the benchmark cases) the same operations as
-  // F = k_n delta + c_n v.
+  // With selects only (the kernel's chunk loop vectorises it, ctest build.vectorised);
+  // with fixed stiffnesses and absolute damping (the benchmark cases) the same
+  // operations as F = k_n delta + c_n v.
   [[nodiscard]] detail::NormalResponse normal(const detail::ContactState& c) const {
     const double kn = fixed_kn > 0 ? fixed_kn : normal_stiffness(c.radius_i, c.radius_j);
     const double kt = fixed_kt > 0 ? fixed_kt : kn / stiffness_ratio;
