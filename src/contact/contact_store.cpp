@@ -1,6 +1,7 @@
 #include "crushdem/contact/contact_store.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <tuple>
 
 #include "crushdem/core/vec3.hpp"
@@ -18,23 +19,38 @@ void ForceAccumulator::resize_and_clear(std::size_t n) {
 
 void PairContacts::reset(const std::vector<CandidatePair>& candidates,
                          const state::ParticleStore& particles) {
-  // History of the current contacts, by canonical key (smaller handle key first).
+  // History of the current contacts, by the slots their spheres hold now (a sphere
+  // removed since has no slot, and its history ends), ordered as the candidates
+  // are, by (i, j) with i < j: one merge then finds every kept pair (a binary
+  // search by handle keys per candidate was ~16 % of a step in the D cycle's
+  // crushing, whose list is rebuilt every ~11 steps).
   struct Kept {
-    std::uint64_t lo, hi;
-    double sx, sy, sz;
-    bool flipped;  // stored with i = hi
+    std::uint32_t i, j;
+    double sx, sy, sz;  // for the force on sphere i
   };
   std::vector<Kept> kept;
   for (std::size_t k = 0; k < size(); ++k) {
-    if (touching(k)) {
-      const bool flip = key_i[k] > key_j[k];
-      kept.push_back({flip ? key_j[k] : key_i[k], flip ? key_i[k] : key_j[k], sx[k], sy[k], sz[k],
-                      flip});
+    if (!touching(k)) {
+      continue;
+    }
+    const auto a = particles.slot_of(state::ParticleHandle::from_key(key_i[k]));
+    const auto b = particles.slot_of(state::ParticleHandle::from_key(key_j[k]));
+    if (!a || !b) {
+      continue;
+    }
+    // The spring is stored for the force on sphere i: negated if i is now the other.
+    if (*a < *b) {
+      kept.push_back({*a, *b, sx[k], sy[k], sz[k]});
+    } else {
+      kept.push_back({*b, *a, -sx[k], -sy[k], -sz[k]});
     }
   }
-  std::sort(kept.begin(), kept.end(), [](const Kept& a, const Kept& b) {
-    return std::tie(a.lo, a.hi) < std::tie(b.lo, b.hi);
-  });
+  std::sort(kept.begin(), kept.end(),
+            [](const Kept& x, const Kept& y) { return std::tie(x.i, x.j) < std::tie(y.i, y.j); });
+  assert(std::is_sorted(candidates.begin(), candidates.end(),
+                        [](const CandidatePair& x, const CandidatePair& y) {
+                          return std::tie(x.i, x.j) < std::tie(y.i, y.j);
+                        }));
   const std::size_t n = candidates.size();
   rest_overlap.clear();
   i.resize(n);
@@ -48,27 +64,19 @@ void PairContacts::reset(const std::vector<CandidatePair>& candidates,
   // stamp, everything else as never.
   stamp += 2;
   contact_stamp.assign(n, 0);
+  std::size_t next = 0;  // the first kept pair not before candidate k
   for (std::size_t k = 0; k < n; ++k) {
     i[k] = candidates[k].i;
     j[k] = candidates[k].j;
     key_i[k] = particles.handle[i[k]].key();
     key_j[k] = particles.handle[j[k]].key();
-    if (kept.empty()) {
-      continue;
+    while (next < kept.size() && std::tie(kept[next].i, kept[next].j) < std::tie(i[k], j[k])) {
+      ++next;  // a contact that is no longer a candidate
     }
-    const bool flip = key_i[k] > key_j[k];
-    const std::uint64_t lo = flip ? key_j[k] : key_i[k];
-    const std::uint64_t hi = flip ? key_i[k] : key_j[k];
-    const auto it = std::lower_bound(kept.begin(), kept.end(), std::make_pair(lo, hi),
-                                     [](const Kept& a, const std::pair<std::uint64_t, std::uint64_t>& b) {
-                                       return std::tie(a.lo, a.hi) < std::tie(b.first, b.second);
-                                     });
-    if (it != kept.end() && it->lo == lo && it->hi == hi) {
-      // The spring is stored for the force on sphere i; keep its sign consistent.
-      const double sign = it->flipped == flip ? 1.0 : -1.0;
-      sx[k] = sign * it->sx;
-      sy[k] = sign * it->sy;
-      sz[k] = sign * it->sz;
+    if (next < kept.size() && kept[next].i == i[k] && kept[next].j == j[k]) {
+      sx[k] = kept[next].sx;
+      sy[k] = kept[next].sy;
+      sz[k] = kept[next].sz;
       contact_stamp[k] = stamp;
     }
   }

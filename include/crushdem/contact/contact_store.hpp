@@ -60,7 +60,8 @@ struct PairContacts {
   std::vector<std::vector<std::uint32_t>> active;  // per thread: overlapping pairs this step
 
   [[nodiscard]] std::size_t size() const { return i.size(); }
-  // Replaces the pair list with `candidates`, carrying history over by key.
+  // Replaces the pair list with `candidates` (sorted by (i, j), as the broad phase
+  // returns them), carrying history over by handle: a merge by current slots.
   // rest_overlap is emptied (the engine re-attaches its releases).
   void reset(const std::vector<CandidatePair>& candidates, const state::ParticleStore& particles);
   // Index of the pair of slots (i, j), i < j, or size() if it is not in the
