@@ -8,7 +8,7 @@ command from BUILD_DIR/compile_commands.json plus GCC's -fopt-info-vec-optimized
 and requires a "loop vectorized" report on each loop's line. The loops are found
 by a marker comment in the source ("vectorised loop: NAME") on the line before
 the `for`. Exit 0 when every loop is vectorised, 1 with the list of those that are
-not, 77 (ctest: skipped) for a compiler other than GCC or no compile_commands.json.
+not, 77 (ctest: skipped) for a compiler other than GCC (ctest only adds it for GCC) or no compile_commands.json.
 docs/physics.md, "How the pair kernel runs".
 """
 import json
@@ -50,13 +50,12 @@ def main():
         if entry is None:
             raise SystemExit(f"check_vectorised: {unit} is not in {commands}")
         command = entry["command"]
-        if "g++" not in command and "c++" not in command.split()[0]:
-            print("check_vectorised: skipped, not GCC")
-            return 77
-        version = subprocess.run([command.split()[0], "--version"], capture_output=True, text=True).stdout
-        if "clang" in version.lower():
-            print("check_vectorised: skipped, clang")
-            return 77
+        if unit == LOOPS[0][0]:  # the compiler, once: -fopt-info is GCC's
+            version = subprocess.run([command.split()[0], "--version"], capture_output=True,
+                                     text=True).stdout
+            if "Free Software Foundation" not in version:
+                print("check_vectorised: skipped, not GCC")
+                return 77
         command = re.sub(r"\s-o\s+\S+", " -o /dev/null", command)
         run = subprocess.run(command + " -fopt-info-vec-optimized", shell=True, cwd=entry["directory"],
                              capture_output=True, text=True)

@@ -423,15 +423,6 @@ void Simulation::sort_spatially() {
 
 namespace {
 
-// Half kicks. Local damping is applied once per step, PFC-style: the damping
-// force -alpha |F| sign(v) of the force F(n+1) uses the sign of the mid-step
-// velocity v(n+1/2) and acts for a whole step, all of it in the second half
-// kick; the first half kick of the next step uses F(n+1) undamped. Over a step
-// boundary this is exactly the leapfrog v(n+3/2) = v(n+1/2) + dt (F + F_d)/m of
-// PFC. (Damping both half kicks with the sign of the velocity at that moment
-// lets the sign lag half a step behind the force, which pumps energy into stiff
-// near-equilibrium contacts: an undamped mode grew x1.7 per 5 ms in a settled
-// bed at safety factor 0.2.)
 // The slot arrays of a ParticleStore as raw pointers, for the integration's sweeps:
 // loads of a std::vector's data pointer under a condition (local damping, a
 // clump's members) keep a loop scalar; pointers held in locals do not. Kick's
@@ -478,6 +469,15 @@ struct SlotArrays {
         clump(p.clump.data()) {}
 };
 
+// Half kicks. Local damping is applied once per step, PFC-style: the damping
+// force -alpha |F| sign(v) of the force F(n+1) uses the sign of the mid-step
+// velocity v(n+1/2) and acts for a whole step, all of it in the second half
+// kick; the first half kick of the next step uses F(n+1) undamped. Over a step
+// boundary this is exactly the leapfrog v(n+3/2) = v(n+1/2) + dt (F + F_d)/m of
+// PFC. (Damping both half kicks with the sign of the velocity at that moment
+// lets the sign lag half a step behind the force, which pumps energy into stiff
+// near-equilibrium contacts: an undamped mode grew x1.7 per 5 ms in a settled
+// bed at safety factor 0.2.)
 struct Kick {
   double alpha;
   template <class Store>
