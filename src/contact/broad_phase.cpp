@@ -1,11 +1,13 @@
 // Hierarchical-grid broad phase (Ogarko & Luding 2012, Comput. Phys. Commun.
 // 183, 931-936; the HGrid of MercuryDPM).
 //
-// Interaction diameter of sphere i: D_i = 2 r_i + skin. A pair is a candidate
-// when its surface gap is below the skin,
-//     |x_i - x_j| - r_i - r_j < skin   <=>   |x_i - x_j|^2 < (r_i + r_j + skin)^2,
-// evaluated in the squared form by one function (within_skin) that the grid and
-// brute_force_pairs share, so the two agree bit for bit.
+// Reach of sphere i: R_i = r_i + h_i, h_i its half skin (skin / 2 for every
+// sphere unless SphereView::half_skin gives each its own). A pair is a
+// candidate when its surface gap is below the sum of the half skins,
+//     |x_i - x_j| - r_i - r_j < h_i + h_j   <=>   |x_i - x_j|^2 < (R_i + R_j)^2,
+// evaluated in the squared form by one function (within_reach) that the grid
+// and brute_force_pairs share, so the two agree bit for bit. Interaction
+// diameter D_i = 2 R_i (2 r_i + skin with a uniform skin).
 //
 // Levels. With D_max the largest interaction diameter, level k (k = 0 coarsest)
 // holds the spheres with D_max / 2^(k+1) < D_i <= D_max / 2^k, i.e. each sphere
@@ -15,16 +17,16 @@
 // a monodisperse bed has one level with cells of exactly 2 r + skin.
 //
 // Search. Two spheres of one level can only be candidates if their cells are
-// neighbours (cell >= D_i, D_j >= r_i + r_j + skin); each such pair is visited
-// once through the 13-cell half shell plus the own cell. A sphere then searches
-// every coarser level M in the box x_i +- (r_i + r_max(M) + skin), which covers
-// at most 3 (mostly 2) cells per axis because r_i <= h_M / 2. Finer levels are
+// neighbours (cell >= D_i, D_j >= R_i + R_j); each such pair is visited once
+// through the 13-cell half shell plus the own cell. A sphere then searches
+// every coarser level M in the box x_i +- (R_i + R_max(M)), which covers at
+// most 3 (mostly 2) cells per axis because R_i <= h_M / 2. Finer levels are
 // never searched, so a big sphere does not scan the many small cells it covers:
 // the work per sphere is O(1) per level, and the number of levels grows only as
 // log2 of the size ratio.
 //
 // Storage. Spheres are counting-sorted by (level, cell) into one flat packed
-// array (x, y, z, r), with cell_start offsets; no per-cell allocation, and all
+// array (x, y, z, R), with cell_start offsets; no per-cell allocation, and all
 // buffers are kept between builds. A level is dense (an array over the cells of
 // the bounding box of its own members, rebuilt each time because the domain is
 // not known in advance) when that box has at most 8 cells per member + 4096;
@@ -69,13 +71,18 @@ constexpr double kBitmapBitsExtra = 4096;
 constexpr int kRawLevels = 64;
 constexpr std::uint64_t kEmptyKey = std::numeric_limits<std::uint64_t>::max();
 
-inline bool within_skin(double dx, double dy, double dz, double ri, double rj, double skin) {
-  const double reach = (ri + rj) + skin;
+inline bool within_reach(double dx, double dy, double dz, double reach_i, double reach_j) {
+  const double reach = reach_i + reach_j;
   return dx * dx + dy * dy + dz * dz < reach * reach;
 }
 
+// R_i = r_i + h_i of slot i.
+inline double reach_of(const SphereView& s, std::size_t i, double half_skin) {
+  return s.radius[i] + (s.half_skin != nullptr ? s.half_skin[i] : half_skin);
+}
+
 struct PackedSphere {
-  double x, y, z, r;
+  double x, y, z, r;  // r: the reach R = radius + half skin
 };
 
 // Candidates found by one thread; `used` entries of `data` are valid.
@@ -88,8 +95,8 @@ struct PairBuffer {
 struct Level {
   double cell = 0;        // [m] cell edge
   double inv_cell = 0;    // [1/m]
-  double max_radius = 0;  // [m] largest radius in the level
-  double max_diameter = 0;  // [m] largest 2 r + skin in the level
+  double max_radius = 0;  // [m] largest reach R in the level
+  double max_diameter = 0;     // [m] largest 2 R in the level
   std::array<double, 3> lo{};  // [m] bounding box of the members' centres
   std::array<double, 3> hi{};
   std::array<int, 3> dims{};   // cells per axis
@@ -138,8 +145,9 @@ struct BroadPhase::Impl {
   std::size_t builds = 0;
   std::vector<CandidatePair> pairs;
 
-  // Positions and radii at the last build, for needs_rebuild().
-  std::vector<double> x0, y0, z0, r0;
+  // Positions, radii and per-sphere half skins (empty if uniform) at the last
+  // build, for needs_rebuild().
+  std::vector<double> x0, y0, z0, r0, h0;
 
   // Grid, rebuilt by every build (buffers reused).
   std::vector<Level> levels;
@@ -227,14 +235,14 @@ namespace {
 // group (may be null): SphereView::group, by slot.
 inline void test_range(const PackedSphere& a, std::uint32_t slot_a, const PackedSphere* packed,
                        const std::uint32_t* slot, std::uint32_t q0, std::uint32_t q1,
-                       double skin, const std::uint32_t* group, PairBuffer& out) {
+                       const std::uint32_t* group, PairBuffer& out) {
   if (q1 <= q0) return;
   if (out.hits.size() < q1 - q0) out.hits.resize(2 * (q1 - q0));
   std::uint32_t* hit_q = out.hits.data();
   std::size_t hits = 0;
   for (std::uint32_t q = q0; q < q1; ++q) {
     const PackedSphere& b = packed[q];
-    const bool hit = within_skin(a.x - b.x, a.y - b.y, a.z - b.z, a.r, b.r, skin);
+    const bool hit = within_reach(a.x - b.x, a.y - b.y, a.z - b.z, a.r, b.r);
     hit_q[hits] = q;
     hits += hit ? 1 : 0;
   }
@@ -268,12 +276,12 @@ void BroadPhase::Impl::build_grid(const SphereView& s) {
   const std::size_t n = s.count;
 
   // Global bounding box and the interaction-diameter range.
-  double d_max = 0;
+  const double half_skin = 0.5 * settings.skin;
   std::array<double, 3> lo{s.x[0], s.y[0], s.z[0]};
   std::array<double, 3> hi = lo;
-  double r_max = 0;
+  double reach_max = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    r_max = std::max(r_max, s.radius[i]);
+    reach_max = std::max(reach_max, reach_of(s, i, half_skin));
     lo[0] = std::min(lo[0], s.x[i]);
     hi[0] = std::max(hi[0], s.x[i]);
     lo[1] = std::min(lo[1], s.y[i]);
@@ -281,8 +289,7 @@ void BroadPhase::Impl::build_grid(const SphereView& s) {
     lo[2] = std::min(lo[2], s.z[i]);
     hi[2] = std::max(hi[2], s.z[i]);
   }
-  const double skin = settings.skin;
-  d_max = 2 * r_max + skin;
+  const double d_max = 2 * reach_max;
   const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
   double min_cell = extent / kMaxCellsPerAxis;  // keeps cell coordinates within 21 bits
   if (!(min_cell > 0)) min_cell = std::max(d_max, 1.0);
@@ -291,7 +298,7 @@ void BroadPhase::Impl::build_grid(const SphereView& s) {
   std::array<std::uint32_t, kRawLevels> raw_count{};
   level_of.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const int k = raw_level(d_max, 2 * s.radius[i] + skin);
+    const int k = raw_level(d_max, 2 * reach_of(s, i, half_skin));
     level_of[i] = static_cast<std::uint8_t>(k);
     ++raw_count[static_cast<std::size_t>(k)];
   }
@@ -311,7 +318,7 @@ void BroadPhase::Impl::build_grid(const SphereView& s) {
     const std::uint8_t c = compact[level_of[i]];
     level_of[i] = c;
     Level& level = levels[c];
-    level.max_radius = std::max(level.max_radius, s.radius[i]);
+    level.max_radius = std::max(level.max_radius, reach_of(s, i, half_skin));
     level.lo[0] = std::min(level.lo[0], s.x[i]);
     level.hi[0] = std::max(level.hi[0], s.x[i]);
     level.lo[1] = std::min(level.lo[1], s.y[i]);
@@ -330,7 +337,7 @@ void BroadPhase::Impl::build_grid(const SphereView& s) {
     level.first = first;
     level.last = first + members;
     first = level.last;
-    level.max_diameter = 2 * level.max_radius + skin;
+    level.max_diameter = 2 * level.max_radius;
     level.cell = std::max(level.max_diameter * (1 + kSafety), min_cell);
     level.inv_cell = 1 / level.cell;
     double box_cells = 1;
@@ -428,13 +435,12 @@ void BroadPhase::Impl::build_grid(const SphereView& s) {
   slot.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint32_t at = cursor[levels[level_of[i]].cell_offset + cell_of[i]]++;
-    packed[at] = {s.x[i], s.y[i], s.z[i], s.radius[i]};
+    packed[at] = {s.x[i], s.y[i], s.z[i], reach_of(s, i, half_skin)};
     slot[at] = static_cast<std::uint32_t>(i);
   }
 }
 
 void BroadPhase::Impl::find_pairs(int threads, const std::uint32_t* group) {
-  const double skin = settings.skin;
   const auto n_levels = static_cast<int>(levels.size());
   const auto n = static_cast<std::int64_t>(packed.size());
   if (thread_pairs.size() < static_cast<std::size_t>(threads)) thread_pairs.resize(static_cast<std::size_t>(threads));
@@ -470,20 +476,20 @@ void BroadPhase::Impl::find_pairs(int threads, const std::uint32_t* group) {
         const int xa = std::max(cx - 1, 0);
         const int xb = std::min(cx + 1, nx - 1);
         // The rest of the own cell and the +x cell: one contiguous range.
-        test_range(a, sa, P, S, pu + 1, start[cell(xb, cy, cz) + 1], skin, group, out);
+        test_range(a, sa, P, S, pu + 1, start[cell(xb, cy, cz) + 1], group, out);
         if (cy + 1 < ny) {
-          test_range(a, sa, P, S, start[cell(xa, cy + 1, cz)], start[cell(xb, cy + 1, cz) + 1], skin,
+          test_range(a, sa, P, S, start[cell(xa, cy + 1, cz)], start[cell(xb, cy + 1, cz) + 1],
                      group, out);
         }
         if (cz + 1 < nz) {
           for (int y = std::max(cy - 1, 0); y <= std::min(cy + 1, ny - 1); ++y) {
-            test_range(a, sa, P, S, start[cell(xa, y, cz + 1)], start[cell(xb, y, cz + 1) + 1], skin,
+            test_range(a, sa, P, S, start[cell(xa, y, cz + 1)], start[cell(xb, y, cz + 1) + 1],
                        group, out);
           }
         }
       } else {
         const std::size_t own = level.cell_offset + cell_of[sa];
-        test_range(a, sa, P, S, pu + 1, start[own + 1], skin, group, out);
+        test_range(a, sa, P, S, pu + 1, start[own + 1], group, out);
         for (int dz = 0; dz <= 1; ++dz) {
           for (int dy = (dz == 0 ? 0 : -1); dy <= 1; ++dy) {
             for (int dx = (dz == 0 && dy == 0 ? 1 : -1); dx <= 1; ++dx) {
@@ -497,7 +503,7 @@ void BroadPhase::Impl::find_pairs(int threads, const std::uint32_t* group) {
               const std::int64_t c = find_cell(level, x, y, z);
               if (c < 0) continue;
               const std::size_t at = level.cell_offset + static_cast<std::size_t>(c);
-              test_range(a, sa, P, S, start[at], start[at + 1], skin, group, out);
+              test_range(a, sa, P, S, start[at], start[at + 1], group, out);
             }
           }
         }
@@ -506,7 +512,7 @@ void BroadPhase::Impl::find_pairs(int threads, const std::uint32_t* group) {
       // 2. Pairs with the coarser levels: the cells the sphere's reach box overlaps.
       for (int m = l + 1; m < n_levels; ++m) {
         const Level& coarse = levels[static_cast<std::size_t>(m)];
-        const double reach = (a.r + coarse.max_radius + skin) * (1 + kSafety);
+        const double reach = (a.r + coarse.max_radius) * (1 + kSafety);
         std::array<int, 3> c0{};
         std::array<int, 3> c1{};
         const std::array<double, 3> centre{a.x, a.y, a.z};
@@ -528,14 +534,14 @@ void BroadPhase::Impl::find_pairs(int threads, const std::uint32_t* group) {
             if (coarse.dense) {
               const std::size_t row =
                   off + (static_cast<std::size_t>(z) * coarse.dims[1] + y) * coarse.dims[0];
-              test_range(a, sa, P, S, start[row + c0[0]], start[row + c1[0] + 1], skin, group, out);
+              test_range(a, sa, P, S, start[row + c0[0]], start[row + c1[0] + 1], group, out);
             } else {
               for (int x = c0[0]; x <= c1[0]; ++x) {
                 if (!block_occupied(coarse, x, y, z)) continue;
                 const std::int64_t c = find_cell(coarse, x, y, z);
                 if (c < 0) continue;
                 const std::size_t at = off + static_cast<std::size_t>(c);
-                test_range(a, sa, P, S, start[at], start[at + 1], skin, group, out);
+                test_range(a, sa, P, S, start[at], start[at + 1], group, out);
               }
             }
           }
@@ -586,6 +592,11 @@ void BroadPhase::Impl::build(const SphereView& s) {
   y0.assign(s.y, s.y + n);
   z0.assign(s.z, s.z + n);
   r0.assign(s.radius, s.radius + n);
+  if (s.half_skin != nullptr) {
+    h0.assign(s.half_skin, s.half_skin + n);
+  } else {
+    h0.clear();
+  }
   if (n == 0) {
     pairs.clear();
     levels.clear();
@@ -612,13 +623,21 @@ void BroadPhase::build(const SphereView& spheres) { impl_->build(spheres); }
 
 bool BroadPhase::needs_rebuild(const SphereView& s) const {
   const Impl& m = *impl_;
-  if (m.builds == 0 || m.settings.skin <= 0 || s.count != m.x0.size()) return true;
-  const double limit = 0.25 * m.settings.skin * m.settings.skin;  // (skin / 2)^2
+  if (m.builds == 0 || s.count != m.x0.size() || (s.half_skin != nullptr) != !m.h0.empty()) {
+    return true;
+  }
+  if (s.half_skin == nullptr && m.settings.skin <= 0) return true;
+  const double uniform = 0.5 * m.settings.skin;
   for (std::size_t i = 0; i < s.count; ++i) {
+    const double h = m.h0.empty() ? uniform : m.h0[i];  // this sphere's allowance: its half skin
+    if (!(h > 0)) return true;
     const double dx = s.x[i] - m.x0[i];
     const double dy = s.y[i] - m.y0[i];
     const double dz = s.z[i] - m.z0[i];
-    if (s.radius[i] != m.r0[i] || dx * dx + dy * dy + dz * dz > limit) return true;
+    if (s.radius[i] != m.r0[i] || (!m.h0.empty() && s.half_skin[i] != m.h0[i]) ||
+        dx * dx + dy * dy + dz * dz > h * h) {
+      return true;
+    }
   }
   return false;
 }
@@ -630,12 +649,13 @@ int BroadPhase::hashed_levels() const { return impl_->hashed_levels; }
 
 std::vector<CandidatePair> brute_force_pairs(const SphereView& s, double skin) {
   std::vector<CandidatePair> out;
+  const double half_skin = 0.5 * skin;
   for (std::size_t i = 0; i < s.count; ++i) {
     for (std::size_t j = i + 1; j < s.count; ++j) {
       const bool same_group = s.group != nullptr && s.group[i] != SphereView::no_group &&
                               s.group[i] == s.group[j];
-      if (!same_group && within_skin(s.x[i] - s.x[j], s.y[i] - s.y[j], s.z[i] - s.z[j],
-                                     s.radius[i], s.radius[j], skin)) {
+      if (!same_group && within_reach(s.x[i] - s.x[j], s.y[i] - s.y[j], s.z[i] - s.z[j],
+                                      reach_of(s, i, half_skin), reach_of(s, j, half_skin))) {
         out.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j)});
       }
     }

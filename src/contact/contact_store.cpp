@@ -100,7 +100,8 @@ std::size_t PairContacts::touching_count() const {
   return static_cast<std::size_t>(std::count(contact_stamp.begin(), contact_stamp.end(), stamp));
 }
 
-void WallContacts::reset(const state::ParticleStore& particles, double skin) {
+void WallContacts::reset(const state::ParticleStore& particles, double skin,
+                         const double* half_skin) {
   struct Kept {
     std::uint64_t key;
     std::uint32_t wall;
@@ -120,8 +121,9 @@ void WallContacts::reset(const state::ParticleStore& particles, double skin) {
   key.clear();
   for (std::uint32_t s = 0; s < particles.size(); ++s) {
     const Vec3 c{particles.x[s], particles.y[s], particles.z[s]};
+    const double reach = half_skin == nullptr ? skin : half_skin[s] + 0.5 * skin;
     for (std::uint32_t w = 0; w < walls.size(); ++w) {
-      if (dot(c - walls[w].point, walls[w].normal) < particles.radius[s] + skin) {
+      if (dot(c - walls[w].point, walls[w].normal) < particles.radius[s] + reach) {
         slot.push_back(s);
         wall.push_back(w);
         key.push_back(particles.handle[s].key());

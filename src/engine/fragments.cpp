@@ -315,6 +315,11 @@ void Simulation::split_spheres_in_place(std::span<const SphereBreak> breaks, con
     x_ref_.push_back(p.x[n] - moved.x);
     y_ref_.push_back(p.y[n] - moved.y);
     z_ref_.push_back(p.z[n] - moved.z);
+    // And the parent's half skin (adaptive skin), whose candidates they take.
+    skin_weight_.push_back(skin_weight_[s]);
+    if (!half_skin_.empty()) {
+      half_skin_.push_back(half_skin_[s]);
+    }
 
     // Pairs: the parent's entries (in the list, and new ones of this batch)
     // become fragment 0's with fresh history; fragment 1 gets a copy of each,

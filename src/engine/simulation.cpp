@@ -313,7 +313,9 @@ void Simulation::run(std::uint64_t steps) {
 void Simulation::update_neighbours() {
   // Verlet criterion: the list holds every pair with a gap below the skin, so it
   // stays valid while no sphere (max_displacement2_, tracked in the drift) and
-  // no wall has moved more than half the skin since the build.
+  // no wall has moved more than half the skin since the build. With adaptive
+  // skins a pair's gap is below h_i + h_j and sphere i may move by h_i
+  // (max_displacement2_ is weighted by (h0 / h_i)^2; walls keep skin / 2).
   const double half_skin = 0.5 * settings_.neighbour_skin;
   bool walls_moved = false;
   for (double shift : wall_shift_) {
@@ -326,11 +328,13 @@ void Simulation::update_neighbours() {
     }
     // Sub-spheres of one clump never interact: the grid leaves their pairs out.
     static_assert(state::ParticleStore::no_clump == contact::SphereView::no_group);
+    size_half_skins();
+    const double* half_skins = half_skin_.empty() ? nullptr : half_skin_.data();
     broad_phase_->build(contact::SphereView{
         particles_.x.data(), particles_.y.data(), particles_.z.data(), particles_.radius.data(),
-        particles_.size(), clumps_.empty() ? nullptr : particles_.clump.data()});
+        particles_.size(), clumps_.empty() ? nullptr : particles_.clump.data(), half_skins});
     pairs_.reset(broad_phase_->pairs(), particles_);
-    walls_.reset(particles_, settings_.neighbour_skin);
+    walls_.reset(particles_, settings_.neighbour_skin, half_skins);
     std::fill(wall_shift_.begin(), wall_shift_.end(), 0.0);
     x_ref_ = particles_.x;
     y_ref_ = particles_.y;
@@ -338,6 +342,29 @@ void Simulation::update_neighbours() {
     max_displacement2_ = 0;
     force_rebuild_ = false;
     membrane_candidates_valid_ = false;  // rebuilt with the neighbour list (same skin)
+  }
+}
+
+// Adaptive skin: h_i = |v_i| dt K (K = adaptive_skin_steps), between h0 = skin / 2
+// and 8 h0, so that a sphere moving on at its speed reaches its allowance after K
+// steps instead of after h0 / (|v_i| dt); slow spheres keep h0.
+void Simulation::size_half_skins() {
+  const std::size_t n = particles_.size();
+  skin_weight_.assign(n, 1.0);
+  if (!settings_.adaptive_skin || !(settings_.neighbour_skin > 0)) {
+    half_skin_.clear();
+    return;
+  }
+  constexpr double steps = 200;
+  constexpr double max_factor = 8;
+  const double h0 = 0.5 * settings_.neighbour_skin;
+  half_skin_.resize(n);
+  const auto& p = particles_;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double speed = std::sqrt(p.vx[i] * p.vx[i] + p.vy[i] * p.vy[i] + p.vz[i] * p.vz[i]);
+    const double h = std::clamp(speed * dt_ * steps, h0, max_factor * h0);
+    half_skin_[i] = h;
+    skin_weight_[i] = (h0 / h) * (h0 / h);
   }
 }
 
@@ -532,9 +559,9 @@ struct Kick {
 // values are): an integer maximum, which vectorises.
 template <bool WithClumps, bool SecondHalfPending, bool Tracked>
 double kick_drift_sweep(SlotArrays q, const double* __restrict xr, const double* __restrict yr,
-                        const double* __restrict zr, const Kick k, const Vec3 gravity,
-                        const double half_dt, const double dt, std::int64_t begin,
-                        std::int64_t end) {
+                        const double* __restrict zr, const double* __restrict weight, const Kick k,
+                        const Vec3 gravity, const double half_dt, const double dt,
+                        std::int64_t begin, std::int64_t end) {
   std::uint64_t max_bits = 0;
   // Each slot's arrays are distinct (no slot reads another's): without the pragma
   // GCC wants more run-time alias checks than it allows (15 written arrays).
@@ -557,7 +584,8 @@ double kick_drift_sweep(SlotArrays q, const double* __restrict xr, const double*
       const double dx = q.x[i] - xr[i];
       const double dy = q.y[i] - yr[i];
       const double dz = q.z[i] - zr[i];
-      max_bits = std::max(max_bits, std::bit_cast<std::uint64_t>(dx * dx + dy * dy + dz * dz));
+      max_bits = std::max(max_bits,
+                          std::bit_cast<std::uint64_t>((dx * dx + dy * dy + dz * dz) * weight[i]));
     }
   }
   return std::bit_cast<double>(max_bits);
@@ -582,12 +610,13 @@ void Simulation::kick_drift_and_clear(double half_dt) {
 #pragma omp parallel num_threads(settings_.threads) reduction(max : max_d2)
   {
     const auto [begin, end] = thread_slots(n);
-    const double thread_max2 =
-        track ? kick_drift_sweep<WithClumps, SecondHalfPending, true>(
-                    SlotArrays(p), x_ref_.data(), y_ref_.data(), z_ref_.data(), kick, g, half_dt,
-                    dt, begin, end)
-              : kick_drift_sweep<WithClumps, SecondHalfPending, false>(
-                    SlotArrays(p), nullptr, nullptr, nullptr, kick, g, half_dt, dt, begin, end);
+    const double thread_max2 = track
+                                   ? kick_drift_sweep<WithClumps, SecondHalfPending, true>(
+                                         SlotArrays(p), x_ref_.data(), y_ref_.data(), z_ref_.data(),
+                                         skin_weight_.data(), kick, g, half_dt, dt, begin, end)
+                                   : kick_drift_sweep<WithClumps, SecondHalfPending, false>(
+                                         SlotArrays(p), nullptr, nullptr, nullptr, nullptr, kick, g,
+                                         half_dt, dt, begin, end);
     max_d2 = std::max(max_d2, thread_max2);
   }
   max_displacement2_ = max_d2;
@@ -927,7 +956,10 @@ void Simulation::membrane_forces() {
     boundary::MembraneContactQuery query;
     for (std::size_t i = 0; i < p.size(); ++i) {
       const std::size_t before = membrane_facets_.size();
-      m.candidate_facets({p.x[i], p.y[i], p.z[i]}, p.radius[i] + 2 * skin, query, membrane_facets_);
+      // A sphere with its own half skin h_i moves up to 2 h_i (not one skin)
+      // between two builds of this list that share one neighbour rebuild.
+      const double reach = half_skin_.empty() ? 2 * skin : 2 * half_skin_[i] + skin;
+      m.candidate_facets({p.x[i], p.y[i], p.z[i]}, p.radius[i] + reach, query, membrane_facets_);
       if (membrane_facets_.size() > before) {
         membrane_candidates_.push_back(static_cast<std::uint32_t>(i));
         membrane_facet_begin_.push_back(static_cast<std::uint32_t>(membrane_facets_.size()));

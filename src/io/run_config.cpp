@@ -284,10 +284,10 @@ std::vector<std::string> contact_keys(const std::string& law) {
 }
 
 void read_simulation(const toml::table& t, const std::string& file, RunConfig& c) {
-  const Section s(
-      t, "simulation", file,
-      {"duration", "steps", "timestep", "safety_factor", "density_scaling", "gravity",
-       "local_damping", "neighbour_skin", "threads", "seed", "escape_factor", "spatial_sort"});
+  const Section s(t, "simulation", file,
+                  {"duration", "steps", "timestep", "safety_factor", "density_scaling", "gravity",
+                   "local_damping", "neighbour_skin", "threads", "seed", "escape_factor",
+                   "spatial_sort", "adaptive_skin"});
   auto& sim = c.simulation;
   c.duration = s.number("duration", "a simulated time > 0 [s]", positive);
   if (auto steps =
@@ -322,6 +322,9 @@ void read_simulation(const toml::table& t, const std::string& file, RunConfig& c
                 [](double v) { return v > 1; });
   if (auto b = s.boolean("spatial_sort")) {
     sim.spatial_sort = *b;
+  }
+  if (auto b = s.boolean("adaptive_skin")) {
+    sim.adaptive_skin = *b;
   }
 }
 

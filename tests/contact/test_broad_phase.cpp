@@ -114,6 +114,82 @@ INSTANTIATE_TEST_SUITE_P(SizeRatios, BroadPhaseRandom,
                                   (c.skin > 0 ? "_skin" : "_noskin");
                          });
 
+TEST(BroadPhase, PerSphereHalfSkinsEqualBruteForce) {
+  // Each sphere its own half skin (adaptive skin): a pair is a candidate when
+  // its gap is below h_i + h_j. Half skins from 0 to 4 mm (most at 0.25 mm, as
+  // the adaptive skin gives slow spheres h0 and a few fast ones up to 8 h0),
+  // over size ratios 1 to 1000, on 1 and 2 threads: the grid's list equals
+  // the brute force's.
+  for (const double ratio : {1.0, 20.0, 1000.0}) {
+    const Spheres s = random_set(3000, ratio, 0.6, 4321 + static_cast<std::uint32_t>(ratio));
+    std::mt19937_64 rng(99);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    std::vector<double> h(s.x.size());
+    for (double& v : h) {
+      const double u = unit(rng);
+      v = u < 0.05 ? 0.0 : u < 0.9 ? 0.25e-3 : 0.25e-3 + 3.75e-3 * unit(rng);
+    }
+    SphereView view = s.view();
+    view.half_skin = h.data();
+    const auto reference = brute_force_pairs(view, 0);
+    ASSERT_GT(reference.size(), brute_force_pairs(s.view(), 0.5e-3).size());  // the big skins count
+    for (const int threads : {1, 2}) {
+      BroadPhase broad({0, threads});
+      broad.build(view);
+      expect_sorted_unique(broad.pairs());
+      expect_same(broad.pairs(), reference);
+    }
+  }
+}
+
+TEST(BroadPhase, PerSphereHalfSkinIsEachPairsSumOfHalfSkins) {
+  // Two spheres of radius 1 mm, gap 0.3 mm: a candidate for h = 0.1 + 0.21 mm,
+  // not for 0.1 + 0.19 mm; a uniform skin of 0.5 mm (2 x 0.25) keeps them.
+  Spheres s;
+  s.add(0, 0, 0, 1e-3);
+  s.add(2.3e-3, 0, 0, 1e-3);
+  std::vector<double> h{0.1e-3, 0.21e-3};
+  SphereView view = s.view();
+  view.half_skin = h.data();
+  BroadPhase broad({0, 1});
+  broad.build(view);
+  EXPECT_EQ(broad.pairs().size(), 1u);
+  EXPECT_EQ(brute_force_pairs(view, 0).size(), 1u);
+  h[1] = 0.19e-3;
+  broad.build(view);
+  EXPECT_TRUE(broad.pairs().empty());
+  EXPECT_TRUE(brute_force_pairs(view, 0).empty());
+  EXPECT_EQ(brute_force_pairs(s.view(), 0.5e-3).size(), 1u);
+}
+
+TEST(BroadPhase, NeedsRebuildAtEachSpheresOwnHalfSkin) {
+  const double h0 = 0.2e-3;
+  Spheres s = random_set(500, 4, 0.5, 22);
+  std::vector<double> h(s.x.size(), h0);
+  h[17] = 3 * h0;
+  SphereView view = s.view();
+  view.half_skin = h.data();
+  BroadPhase broad({0, 1});
+  broad.build(view);
+  EXPECT_FALSE(broad.needs_rebuild(view));
+  EXPECT_TRUE(broad.needs_rebuild(s.view()));  // uniform now: another list
+  Spheres moved = s;
+  SphereView moved_view = moved.view();
+  moved_view.half_skin = h.data();
+  moved.x[17] += 2.9 * h0;  // within its own 3 h0
+  EXPECT_FALSE(broad.needs_rebuild(moved_view));
+  moved.x[17] = s.x[17] + 3.1 * h0;
+  EXPECT_TRUE(broad.needs_rebuild(moved_view));
+  moved.x[17] = s.x[17];
+  moved.x[18] += 1.1 * h0;  // beyond its h0
+  EXPECT_TRUE(broad.needs_rebuild(moved_view));
+  moved.x[18] = s.x[18];
+  std::vector<double> other = h;
+  other[5] *= 1.5;
+  moved_view.half_skin = other.data();
+  EXPECT_TRUE(broad.needs_rebuild(moved_view));  // a changed half skin
+}
+
 TEST(BroadPhase, SpheresOfOneGroupNeverPair) {
   // Groups as clumps' members: the spheres in one 20 mm cube share a group,
   // every fifth sphere is in none. The grid's list equals the brute force's

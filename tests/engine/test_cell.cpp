@@ -130,6 +130,54 @@ TEST(Cell, ASphereShotThroughTheMembraneIsALeakAndOneThatGrazesItIsNot) {
   }
 }
 
+TEST(Cell, AdaptiveSkinsFindTheSameMembraneAndPlatenContacts) {
+  // Two small spheres thrown at the membrane and at the top platen at a tenth
+  // of the half skin a step: with a uniform skin the list is rebuilt every ~10
+  // steps while they fly; with adaptive skins each carries up to 8 half skins,
+  // and its candidates with the membrane's facets and the platens are widened
+  // to match. No contact may be missed: the two runs agree bit for bit (no
+  // spatial sort, so only non-touching candidates differ), with far fewer
+  // rebuilds.
+  auto make = [](bool adaptive) {
+    auto s = cell_settings(1e5);
+    s.adaptive_skin = adaptive;
+    ParticleStore p = sample(120, 5);
+    const double r = 0.15 * d;
+    p.add({.x = radius - 1.2 * d, .y = 0, .z = 0.5 * height, .radius = r, .density = 2650});
+    p.add({.x = 0, .y = 0, .z = height - 1.2 * d, .radius = r, .density = 2650});
+    Simulation sim(s, std::move(p));
+    auto& q = sim.particles();
+    const double speed = 0.1 * (0.5 * sim.settings().neighbour_skin) / sim.timestep();
+    q.vx[q.size() - 2] = speed;
+    q.vz[q.size() - 1] = speed;
+    return sim;
+  };
+  Simulation plain = make(false);
+  Simulation adaptive = make(true);
+  std::size_t membrane_contacts = 0;
+  double platen_stress = 0;
+  for (int step = 0; step < 3000; ++step) {
+    plain.run(1);
+    adaptive.run(1);
+    membrane_contacts = std::max(membrane_contacts, plain.cell_state().membrane_contacts);
+    platen_stress = std::max(platen_stress, plain.cell_state().platen_stress);
+  }
+  EXPECT_EQ(plain.particles().x, adaptive.particles().x);
+  EXPECT_EQ(plain.particles().vz, adaptive.particles().vz);
+  const auto a = plain.membrane()->state();
+  const auto b = adaptive.membrane()->state();
+  ASSERT_EQ(a.nodes.size(), b.nodes.size());
+  for (std::size_t k = 0; k < a.nodes.size(); ++k) {
+    ASSERT_EQ(a.nodes[k].x, b.nodes[k].x) << k;
+    ASSERT_EQ(a.nodes[k].z, b.nodes[k].z) << k;
+  }
+  EXPECT_EQ(a.z_hi, b.z_hi);
+  EXPECT_GT(membrane_contacts, 0u) << "the thrown sphere reached the membrane";
+  EXPECT_GT(platen_stress, 0.0) << "and the other the top platen";
+  EXPECT_LT(3 * adaptive.broad_phase().builds(), plain.broad_phase().builds())
+      << adaptive.broad_phase().builds() << " against " << plain.broad_phase().builds();
+}
+
 TEST(Cell, BadCellSettingsAreRefused) {
   auto s = cell_settings(1e5);
   s.cell->membrane.n_around = 4;

@@ -242,6 +242,40 @@ TEST(SpatialSort, ReorderedSlotsFollowTheSameTrajectories) {
   EXPECT_TRUE(moved);
 }
 
+TEST(AdaptiveSkin, FastSphereThroughABedSameTrajectoriesFewerRebuilds) {
+  // A 3 m/s projectile shot across a settling bed, into its spheres and the
+  // x_hi wall: with a uniform skin it forces a rebuild every few steps; with
+  // adaptive skins it carries a half skin that lasts ~200 steps (8 h0 at most)
+  // and the list is rebuilt far less often. Without spatial sorting, extra
+  // candidates that do not touch change nothing, so the two runs must agree
+  // bit for bit: no contact is missed, with a sphere or with a wall.
+  for (int threads : {1, 2}) {
+    auto make = [&](bool adaptive) {
+      SimulationSettings s = bed_settings(threads);
+      s.adaptive_skin = adaptive;
+      ParticleStore p = bed_particles(4);
+      p.add({.x = 0.001,
+             .y = 0.0065,
+             .z = 0.0068,
+             .vx = 3.0,
+             .vz = -0.3,
+             .radius = 0.6e-3,
+             .density = 2650});
+      return Simulation(s, std::move(p));
+    };
+    Simulation plain = make(false);
+    Simulation adaptive = make(true);
+    plain.run(4000);
+    adaptive.run(4000);
+    const std::size_t last = plain.particles().size() - 1;
+    EXPECT_LT(plain.particles().vx[last], 1.0) << "the projectile was slowed by the bed or wall";
+    EXPECT_EQ(state_hash(plain.particles()), state_hash(adaptive.particles())) << threads;
+    EXPECT_GT(plain.pair_contacts().size(), 0u);
+    EXPECT_LT(2 * adaptive.broad_phase().builds(), plain.broad_phase().builds())
+        << adaptive.broad_phase().builds() << " against " << plain.broad_phase().builds();
+  }
+}
+
 namespace {
 
 // The bed's spheres in a random slot order (as a file written in no particular

@@ -202,6 +202,89 @@ TEST(Fragments, InheritedCandidatesMissNoContact) {
   EXPECT_GT(checked, 20);  // steps checked before the list was rebuilt
 }
 
+// Adaptive skins and incremental breaks: fragments take their parent's
+// candidates, so they must take its half skin too. Fast spheres (8 h0 each)
+// break; until the next rebuild every overlapping pair is listed, and the run
+// agrees bit for bit with one on a uniform skin (more rebuilds, same contacts).
+TEST(Fragments, AdaptiveSkinFragmentsKeepTheirParentsHalfSkin) {
+  auto make = [](bool adaptive) {
+    auto settings = free_space();
+    settings.neighbour_skin = 0.2e-3;
+    settings.adaptive_skin = adaptive;
+    ParticleStore p = cloud(120, 8);
+    for (std::uint32_t s : {3u, 17u, 40u, 99u}) {
+      p.vx[s] = 8.0;  // 6 um a step (dt 0.75 us): 200 steps would take it past 8 h0
+      p.vy[s] = -1.0;
+    }
+    Simulation sim(settings, std::move(p));
+    sim.run(3);
+    std::vector<SphereBreak> breaks;
+    std::vector<std::pair<Vec3, double>> parents;  // centre and radius
+    for (std::uint32_t s : {3u, 17u, 40u, 99u, 5u}) {
+      breaks.push_back(break_of(sim, s, Vec3{1.0 * s, 2, -1}));
+      const auto& p0 = sim.particles();
+      parents.emplace_back(Vec3{p0.x[s], p0.y[s], p0.z[s]}, p0.radius[s]);
+    }
+    sim.apply_breaks(breaks, {}, FragmentPolicy{FragmentOverlap::gradual, 3000});
+    // The first fragments stop; each second one is sent at 24 m/s (18 um a
+    // step) to the nearest sphere that was not its parent's candidate (gap
+    // from the parent beyond 9 h0), so its own allowance alone (the parent's
+    // half skin, 8 h0) must call the rebuild before it gets there.
+    auto& q = sim.particles();
+    for (std::size_t k = 0; k + 1 < breaks.size(); ++k) {  // not sphere 5's (slow: h0)
+      const std::uint32_t first = breaks[k].slot;
+      const auto second = static_cast<std::uint32_t>(120 + k);
+      q.vx[first] = q.vy[first] = q.vz[first] = 0;
+      const Vec3 at{q.x[second], q.y[second], q.z[second]};
+      double best = 1e9;
+      Vec3 towards;
+      for (std::uint32_t j = 0; j < q.size(); ++j) {
+        const Vec3 d = Vec3{q.x[j], q.y[j], q.z[j]} - at;
+        const double gap = crushdem::norm(d) - q.radius[j] - q.radius[second];
+        const Vec3 from_parent = Vec3{q.x[j], q.y[j], q.z[j]} - parents[k].first;
+        const double parent_gap = crushdem::norm(from_parent) - q.radius[j] - parents[k].second;
+        if (j != first && j != second && parent_gap > 0.95e-3 && gap < best) {
+          best = gap;
+          towards = (1 / crushdem::norm(d)) * d;
+        }
+      }
+      q.vx[second] = 24 * towards.x;
+      q.vy[second] = 24 * towards.y;
+      q.vz[second] = 24 * towards.z;
+    }
+    return sim;
+  };
+  Simulation plain = make(false);
+  Simulation adaptive = make(true);
+  ASSERT_EQ(adaptive.particles().size(), 125u);
+  const std::size_t builds = adaptive.broad_phase().builds();
+  int checked = 0;
+  for (int k = 0; k < 300; ++k) {
+    plain.step();
+    adaptive.step();
+    if (adaptive.broad_phase().builds() == builds) {
+      const auto& p = adaptive.particles();
+      const auto all = crushdem::contact::brute_force_pairs(
+          {p.x.data(), p.y.data(), p.z.data(), p.radius.data(), p.size()}, 0.0);
+      const auto& pc = adaptive.pair_contacts();
+      std::set<std::pair<std::uint32_t, std::uint32_t>> listed;
+      for (std::size_t q = 0; q < pc.size(); ++q) {
+        listed.insert({pc.i[q], pc.j[q]});
+      }
+      for (const auto& pair : all) {
+        ASSERT_TRUE(listed.count({pair.i, pair.j}))
+            << "pair " << pair.i << "-" << pair.j << " at step " << k;
+      }
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 3);  // steps on the inherited list (the uniform skin lasts one step)
+  EXPECT_EQ(plain.particles().x, adaptive.particles().x);
+  EXPECT_EQ(plain.particles().vy, adaptive.particles().vy);
+  EXPECT_LT(2 * adaptive.broad_phase().builds(), plain.broad_phase().builds())
+      << adaptive.broad_phase().builds() << " against " << plain.broad_phase().builds();
+}
+
 // The full policy releases the birth overlap through the contact law: without
 // damping the fragments' kinetic energy is the overlap's elastic energy; the
 // gradual policy (offset following the fragments) injects nothing.

@@ -12,6 +12,11 @@
 // Verlet skin: the candidate list holds every pair whose surface gap is below
 // `skin`; it stays valid until some sphere has moved by more than skin / 2
 // since the last build (needs_rebuild checks it), so most steps reuse it.
+// Per-sphere skins (SphereView::half_skin): sphere i brings a half skin h_i,
+// a pair is kept when its gap is below h_i + h_j, and the list stays valid
+// until some sphere has moved more than its own h_i (a fast sphere can take a
+// larger one, so that it does not force the whole list's rebuild every few
+// steps; docs/broad-phase.md).
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -41,6 +46,9 @@ struct SphereView {
   // members cost the build their distance tests only.
   const std::uint32_t* group = nullptr;
   static constexpr std::uint32_t no_group = 0xFFFFFFFFu;
+  // Optional: each sphere's half skin h_i >= 0 [m] (then BroadPhaseSettings::skin
+  // is not used); without it every sphere has skin / 2.
+  const double* half_skin = nullptr;
 };
 
 class BroadPhase {
@@ -57,8 +65,9 @@ public:
   // result is deterministic whatever the thread count.
   void build(const SphereView& spheres);
 
-  // True if some sphere moved more than skin/2 from its position at the last
-  // build, or the number of spheres / any radius changed.
+  // True if some sphere moved more than skin/2 (its half skin) from its
+  // position at the last build, or the number of spheres / any radius / any
+  // half skin changed.
   [[nodiscard]] bool needs_rebuild(const SphereView& spheres) const;
 
   [[nodiscard]] const std::vector<CandidatePair>& pairs() const;
@@ -72,6 +81,7 @@ private:
 };
 
 // Reference: all pairs with gap < skin by brute force, O(N^2), sorted (tests only).
-std::vector<CandidatePair> brute_force_pairs(const SphereView& spheres, double skin);  // honours group
+std::vector<CandidatePair> brute_force_pairs(const SphereView& spheres,
+                                             double skin);  // honours group and half_skin
 
 }  // namespace crushdem::contact

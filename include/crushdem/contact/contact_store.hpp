@@ -108,8 +108,9 @@ struct WallContacts {
   std::vector<std::uint8_t> touching;
 
   [[nodiscard]] std::size_t size() const { return slot.size(); }
-  // Rebuilds the entries: every (sphere, wall) whose gap is below `skin`.
-  void reset(const state::ParticleStore& particles, double skin);
+  // Rebuilds the entries: every (sphere, wall) whose gap is below `skin`, or
+  // with per-sphere half skins h_s (adaptive skin; may be null) below h_s + skin / 2.
+  void reset(const state::ParticleStore& particles, double skin, const double* half_skin = nullptr);
   [[nodiscard]] std::size_t touching_count() const;
 };
 

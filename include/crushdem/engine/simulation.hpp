@@ -78,6 +78,12 @@ struct SimulationSettings {
   double neighbour_skin = 0;    // [m] Verlet skin; 0: a quarter of the smallest diameter
   int threads = 1;              // OpenMP threads, >= 1
   bool spatial_sort = false;    // re-sort slots in Morton order at each rebuild (see docs/physics.md)
+  // Per-particle skins: at each rebuild a particle fast enough to cross half
+  // the skin within adaptive_skin_steps steps gets a half skin that lasts that
+  // many steps (at most 8 x skin / 2), so that a few fast fragments do not
+  // force a rebuild of the whole list every few steps (docs/broad-phase.md).
+  // The same contacts either way: only the rebuild times, hence rounding, change.
+  bool adaptive_skin = true;
   contact::ContactLawSettings contact;
   std::vector<boundary::PlaneWall> walls;
   std::optional<CellSettings> cell;  // a triaxial cell: platens + membrane
@@ -284,13 +290,15 @@ private:
   [[nodiscard]] double push_cap_overlap(double push_force, const FragmentPolicy& policy, std::uint32_t i,
                                         std::uint32_t j) const;
   void membrane_forces();
-  // Squared displacement of slot i since the last neighbour rebuild [m^2].
+  // Squared displacement of slot i since the last neighbour rebuild, scaled by
+  // its skin weight [m^2].
   [[nodiscard]] double squared_displacement(std::size_t i) const {
     const double dx = particles_.x[i] - x_ref_[i];
     const double dy = particles_.y[i] - y_ref_[i];
     const double dz = particles_.z[i] - z_ref_[i];
-    return dx * dx + dy * dy + dz * dz;
+    return (dx * dx + dy * dy + dz * dz) * skin_weight_[i];
   }
+  void size_half_skins();
   void servo_cell();
   void check_leaks() const;
   void sort_spatially();
@@ -304,7 +312,12 @@ private:
   contact::WallContacts walls_;
   std::vector<double> wall_shift_;  // wall displacement since the last rebuild [m]
   std::vector<double> x_ref_, y_ref_, z_ref_;  // positions at the last rebuild [m]
-  double max_displacement2_ = 0;              // largest squared displacement since [m^2]
+  // Adaptive skin: each slot's half skin h_i [m] at the last rebuild (empty if
+  // off), and the weight (h0 / h_i)^2, h0 = skin / 2, by which its squared
+  // displacement is scaled so that one maximum against h0^2 tests every slot
+  // against its own h_i (all ones if off).
+  std::vector<double> half_skin_, skin_weight_;
+  double max_displacement2_ = 0;  // largest weighted squared displacement since [m^2]
   double dt_ = 0;
   double critical_dt_ = 0;
   double time_ = 0;
