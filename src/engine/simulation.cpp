@@ -345,9 +345,11 @@ void Simulation::update_neighbours() {
   }
 }
 
-// Adaptive skin: h_i = |v_i| dt K (K = adaptive_skin_steps), between h0 = skin / 2
-// and 8 h0, so that a sphere moving on at its speed reaches its allowance after K
-// steps instead of after h0 / (|v_i| dt); slow spheres keep h0.
+// Adaptive skin: h_i = |v_i| dt K (K = 1000 steps), between h0 = skin / 2 and
+// 8 h0, so that a sphere moving on at its speed reaches its allowance after K
+// steps instead of after h0 / (|v_i| dt); slow spheres keep h0. K = 1000 against
+// 200: 1.17x more steps in the same time on clump D's stage 9, 3000 or a cap of
+// 32 h0 no better (docs/benchmarks.md).
 void Simulation::size_half_skins() {
   const std::size_t n = particles_.size();
   skin_weight_.assign(n, 1.0);
@@ -355,7 +357,7 @@ void Simulation::size_half_skins() {
     half_skin_.clear();
     return;
   }
-  constexpr double steps = 200;
+  constexpr double steps = 1000;
   constexpr double max_factor = 8;
   const double h0 = 0.5 * settings_.neighbour_skin;
   half_skin_.resize(n);

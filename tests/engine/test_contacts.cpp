@@ -245,7 +245,7 @@ TEST(SpatialSort, ReorderedSlotsFollowTheSameTrajectories) {
 TEST(AdaptiveSkin, FastSphereThroughABedSameTrajectoriesFewerRebuilds) {
   // A 3 m/s projectile shot across a settling bed, into its spheres and the
   // x_hi wall: with a uniform skin it forces a rebuild every few steps; with
-  // adaptive skins it carries a half skin that lasts ~200 steps (8 h0 at most)
+  // adaptive skins it carries a half skin that lasts ~1000 steps (8 h0 at most)
   // and the list is rebuilt far less often. Without spatial sorting, extra
   // candidates that do not touch change nothing, so the two runs must agree
   // bit for bit: no contact is missed, with a sphere or with a wall.

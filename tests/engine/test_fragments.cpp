@@ -213,7 +213,7 @@ TEST(Fragments, AdaptiveSkinFragmentsKeepTheirParentsHalfSkin) {
     settings.adaptive_skin = adaptive;
     ParticleStore p = cloud(120, 8);
     for (std::uint32_t s : {3u, 17u, 40u, 99u}) {
-      p.vx[s] = 8.0;  // 6 um a step (dt 0.75 us): 200 steps would take it past 8 h0
+      p.vx[s] = 8.0;  // 6 um a step (dt 0.75 us): 1000 steps would take it past 8 h0
       p.vy[s] = -1.0;
     }
     Simulation sim(settings, std::move(p));

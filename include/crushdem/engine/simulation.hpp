@@ -79,10 +79,10 @@ struct SimulationSettings {
   int threads = 1;              // OpenMP threads, >= 1
   bool spatial_sort = false;    // re-sort slots in Morton order at each rebuild (see docs/physics.md)
   // Per-particle skins: at each rebuild a particle fast enough to cross half
-  // the skin within adaptive_skin_steps steps gets a half skin that lasts that
-  // many steps (at most 8 x skin / 2), so that a few fast fragments do not
-  // force a rebuild of the whole list every few steps (docs/broad-phase.md).
-  // The same contacts either way: only the rebuild times, hence rounding, change.
+  // the skin within 1000 steps gets a half skin that lasts that many steps at
+  // its speed (at most 8 x skin / 2), so that a few fast fragments do not force
+  // a rebuild of the whole list every few steps (docs/broad-phase.md). The
+  // same contacts either way: only the rebuild times, hence rounding, change.
   bool adaptive_skin = true;
   contact::ContactLawSettings contact;
   std::vector<boundary::PlaneWall> walls;
