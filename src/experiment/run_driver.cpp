@@ -390,6 +390,8 @@ RunResult run(const RunOptions& options) {
         {"critical_timestep", sim->critical_timestep()},
         {"density_scaling", config.simulation.time.density_scaling},
         {"neighbour_skin", sim->settings().neighbour_skin},
+        {"adaptive_skin", sim->settings().adaptive_skin},
+        {"neighbour_rebuilds_this_run", sim->broad_phase().builds()},
         {"steps_this_run", steps_done},
         {"wall_time_s", wall},
         {"particle_steps_per_s", wall > 0 ? static_cast<double>(sim->particles().size()) *

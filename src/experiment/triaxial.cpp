@@ -1371,6 +1371,8 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       {"timestep", sim->timestep()},
       {"critical_timestep", sim->critical_timestep()},
       {"neighbour_skin", sim->settings().neighbour_skin},
+      {"adaptive_skin", sim->settings().adaptive_skin},
+      {"neighbour_rebuilds_this_run", sim->broad_phase().builds()},
       {"steps", steps},
       {"steps_this_run", steps_this_run},
       {"time", sim->time()},

@@ -407,6 +407,14 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
   EXPECT_NE(
       crushdem::test::read_text(dir / "whole/out/summary.json").find("\"neighbour_skin\": 0.0001"),
       std::string::npos);
+  // And the adaptive skin (on by default) with the count of rebuilds.
+  {
+    const std::string summary = crushdem::test::read_text(dir / "whole/out/summary.json");
+    EXPECT_NE(summary.find("\"adaptive_skin\": true"), std::string::npos);
+    const auto at = summary.find("\"neighbour_rebuilds_this_run\": ");
+    ASSERT_NE(at, std::string::npos);
+    EXPECT_GT(std::stol(summary.substr(at + 31)), 10);
+  }
   // The PSD of the last stage: every body once, 100 % finer at the top.
   std::istringstream psd(crushdem::test::read_text(dir / "whole/out/psd/stage-002.csv"));
   std::string line;
