@@ -234,7 +234,19 @@ fs::path latest_checkpoint(const fs::path& run_directory) {
 RunResult run(const RunOptions& options) {
   std::ostream* log = options.log;
   // ---- Input, all of it before any file is written.
-  const io::RunConfig config = io::read_run_config(options.config);
+  const io::RunConfig config = [&] {
+    io::RunConfig c = io::read_run_config(options.config);
+    // --threads: like simulation.threads, outside the physics hash (a run may be
+    // resumed on another count; results then differ at rounding).
+    if (options.threads != 0) {
+      if (options.threads < 1 || options.threads > 256) {
+        throw InputError("command line", "--threads", std::to_string(options.threads),
+                         "an integer from 1 to 256");
+      }
+      c.simulation.threads = options.threads;
+    }
+    return c;
+  }();
   if (config.triaxial) {
     const TriaxialResult r = run_triaxial(options, config);
     return {r.directory, r.steps, 0.0, r.state_hash};

@@ -206,6 +206,31 @@ TEST(CliRun, WritesTheRunDirectory) {
   EXPECT_EQ(resumed.exit_code, 0) << resumed.output;
 }
 
+TEST(CliRun, ThreadsOptionOverridesTheConfigAndIsChecked) {
+  // The config says one thread; --threads 2 runs on two (summary.json), and the
+  // result is the two-thread run's of a config that says two (same final hash).
+  const Case one = make_case("threads_override", base);
+  const auto r = run_crushdem("run " + one.config.string() + " --threads 2 --quiet");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string summary = read_text(one.out / "summary.json");
+  EXPECT_NE(summary.find("\"threads\": 2"), std::string::npos) << summary;
+  const Case two = make_case("threads_config", replaced(base, "threads = 1", "threads = 2"));
+  ASSERT_EQ(run_crushdem("run " + two.config.string() + " --quiet").exit_code, 0);
+  auto hash = [](const std::string& text) {
+    const auto at = text.find("\"state_hash\"");
+    return text.substr(at, text.find(',', at) - at);
+  };
+  EXPECT_EQ(hash(summary), hash(read_text(two.out / "summary.json")));
+  // Out of range: exit 2 naming the option, the value and the range; nothing written.
+  const Case bad = make_case("threads_bad", base);
+  const auto refused = run_crushdem("run " + bad.config.string() + " --threads 0");
+  EXPECT_EQ(refused.exit_code, 2) << refused.output;
+  for (const char* e : {"--threads", "0", "256"}) {
+    EXPECT_NE(refused.output.find(e), std::string::npos) << e << " in " << refused.output;
+  }
+  EXPECT_FALSE(fs::exists(bad.out));
+}
+
 TEST(CliRun, AnEscapedSphereStopsTheRunAndKeepsTheLastCheckpoint) {
   const Case c = make_case("escape", "", 8);
   // Eight spheres, no walls, no gravity; one leaves at 1000 m/s. The bounding

@@ -26,6 +26,7 @@ struct RunOptions {
   bool resume = false;            // continue from the newest checkpoint of the run directory
   std::filesystem::path output;   // overrides [output] directory; empty: the config's
   bool force = false;             // replace the outputs of a previous run in the directory
+  int threads = 0;                // overrides simulation.threads (1..256); 0: the config's
   std::ostream* log = nullptr;    // progress lines and the final profile; nullptr: silent
 };
 
