@@ -95,7 +95,7 @@ struct PairBuffer {
 struct Level {
   double cell = 0;        // [m] cell edge
   double inv_cell = 0;    // [1/m]
-  double max_radius = 0;  // [m] largest reach R in the level
+  double max_reach = 0;     // [m] largest reach R in the level
   double max_diameter = 0;     // [m] largest 2 R in the level
   std::array<double, 3> lo{};  // [m] bounding box of the members' centres
   std::array<double, 3> hi{};
@@ -318,7 +318,7 @@ void BroadPhase::Impl::build_grid(const SphereView& s) {
     const std::uint8_t c = compact[level_of[i]];
     level_of[i] = c;
     Level& level = levels[c];
-    level.max_radius = std::max(level.max_radius, reach_of(s, i, half_skin));
+    level.max_reach = std::max(level.max_reach, reach_of(s, i, half_skin));
     level.lo[0] = std::min(level.lo[0], s.x[i]);
     level.hi[0] = std::max(level.hi[0], s.x[i]);
     level.lo[1] = std::min(level.lo[1], s.y[i]);
@@ -337,7 +337,7 @@ void BroadPhase::Impl::build_grid(const SphereView& s) {
     level.first = first;
     level.last = first + members;
     first = level.last;
-    level.max_diameter = 2 * level.max_radius;
+    level.max_diameter = 2 * level.max_reach;
     level.cell = std::max(level.max_diameter * (1 + kSafety), min_cell);
     level.inv_cell = 1 / level.cell;
     double box_cells = 1;
@@ -512,7 +512,7 @@ void BroadPhase::Impl::find_pairs(int threads, const std::uint32_t* group) {
       // 2. Pairs with the coarser levels: the cells the sphere's reach box overlaps.
       for (int m = l + 1; m < n_levels; ++m) {
         const Level& coarse = levels[static_cast<std::size_t>(m)];
-        const double reach = (a.r + coarse.max_radius) * (1 + kSafety);
+        const double reach = (a.r + coarse.max_reach) * (1 + kSafety);
         std::array<int, 3> c0{};
         std::array<int, 3> c1{};
         const std::array<double, 3> centre{a.x, a.y, a.z};
