@@ -434,6 +434,7 @@ TEST(ClumpContacts, SpatialSortKeepsEachBodysMembersTogetherAndTheTrajectories) 
   s.contact.restitution = 0.5;
   s.local_damping = 0.3;
   s.neighbour_skin = 0.2 * r0;
+  s.adaptive_skin = false;  // a uniform skin: many rebuilds, so the sort is exercised often
   auto sorted_settings = s;
   sorted_settings.spatial_sort = true;
   Simulation plain = converging_cloud(s);
