@@ -452,6 +452,14 @@ void Simulation::sort_spatially() {
 
 namespace {
 
+// A slot's squared displacement (dx, dy, dz) since the last neighbour rebuild,
+// scaled by its skin weight (h0 / h_i)^2 [m^2]: the quantity whose maximum over
+// the slots decides the rebuild (update_neighbours). Arguments by value, so the
+// integration's sweep still vectorises.
+inline double weighted_displacement2(double dx, double dy, double dz, double weight) {
+  return (dx * dx + dy * dy + dz * dz) * weight;
+}
+
 // The slot arrays of a ParticleStore as raw pointers, for the integration's sweeps:
 // loads of a std::vector's data pointer under a condition (local damping, a
 // clump's members) keep a loop scalar; pointers held in locals do not. Kick's
@@ -554,7 +562,7 @@ struct Kick {
 };
 
 // kick_drift_and_clear's loop over one thread's slots [begin, end); returns the
-// largest squared displacement from (xr, yr, zr) if Tracked. Everything arrives by
+// largest weighted squared displacement from (xr, yr, zr) if Tracked. Everything arrives by
 // value (the arrays as raw pointers): a load through a reference or a vector's
 // data pointer under a condition (local damping, a clump's members) would keep the
 // loop scalar. The maximum is kept as the bits of a double >= 0 (ordered as the
@@ -583,11 +591,8 @@ double kick_drift_sweep(SlotArrays q, const double* __restrict xr, const double*
     q.fx[i] = q.fy[i] = q.fz[i] = 0;
     q.tx[i] = q.ty[i] = q.tz[i] = 0;
     if constexpr (Tracked) {
-      const double dx = q.x[i] - xr[i];
-      const double dy = q.y[i] - yr[i];
-      const double dz = q.z[i] - zr[i];
-      max_bits = std::max(max_bits,
-                          std::bit_cast<std::uint64_t>((dx * dx + dy * dy + dz * dz) * weight[i]));
+      const double d2 = weighted_displacement2(q.x[i] - xr[i], q.y[i] - yr[i], q.z[i] - zr[i], weight[i]);
+      max_bits = std::max(max_bits, std::bit_cast<std::uint64_t>(d2));
     }
   }
   return std::bit_cast<double>(max_bits);
@@ -871,7 +876,8 @@ void Simulation::move_clumps(double half_dt) {
       p.wy[e] = w.y;
       p.wz[e] = w.z;
       if (track) {
-        max_d2 = std::max(max_d2, squared_displacement(e));
+        max_d2 = std::max(max_d2, weighted_displacement2(p.x[e] - x_ref_[e], p.y[e] - y_ref_[e],
+                                                         p.z[e] - z_ref_[e], skin_weight_[e]));
       }
     }
   }

@@ -290,14 +290,6 @@ private:
   [[nodiscard]] double push_cap_overlap(double push_force, const FragmentPolicy& policy, std::uint32_t i,
                                         std::uint32_t j) const;
   void membrane_forces();
-  // Squared displacement of slot i since the last neighbour rebuild, scaled by
-  // its skin weight [m^2].
-  [[nodiscard]] double squared_displacement(std::size_t i) const {
-    const double dx = particles_.x[i] - x_ref_[i];
-    const double dy = particles_.y[i] - y_ref_[i];
-    const double dz = particles_.z[i] - z_ref_[i];
-    return (dx * dx + dy * dy + dz * dz) * skin_weight_[i];
-  }
   void size_half_skins();
   void servo_cell();
   void check_leaks() const;
