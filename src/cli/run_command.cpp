@@ -45,8 +45,7 @@ void register_run(CLI::App& app) {
                 "Replace the outputs of a previous run in the run directory");
   cmd->add_option("--threads", options->threads,
                   "OpenMP threads, 1 to 256: overrides simulation.threads of the config (not part\n"
-                  "of the physics hash: a run may be resumed on another count)")
-      ->check(CLI::Range(1, 256));
+                  "of the physics hash: a run may be resumed on another count)");
   cmd->add_flag("--quiet", *quiet, "No progress lines on stdout");
   cmd->callback([options, quiet] {
     experiment::RunOptions o = *options;

@@ -238,12 +238,12 @@ RunResult run(const RunOptions& options) {
     io::RunConfig c = io::read_run_config(options.config);
     // --threads: like simulation.threads, outside the physics hash (a run may be
     // resumed on another count; results then differ at rounding).
-    if (options.threads != 0) {
-      if (options.threads < 1 || options.threads > 256) {
-        throw InputError("command line", "--threads", std::to_string(options.threads),
+    if (options.threads) {
+      if (*options.threads < 1 || *options.threads > 256) {
+        throw InputError("command line", "--threads", std::to_string(*options.threads),
                          "an integer from 1 to 256");
       }
-      c.simulation.threads = options.threads;
+      c.simulation.threads = *options.threads;
     }
     return c;
   }();

@@ -16,6 +16,7 @@
 // summary.json saying so; every file is written whole (write then rename).
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <iosfwd>
 
 namespace crushdem::experiment {
@@ -26,7 +27,7 @@ struct RunOptions {
   bool resume = false;            // continue from the newest checkpoint of the run directory
   std::filesystem::path output;   // overrides [output] directory; empty: the config's
   bool force = false;             // replace the outputs of a previous run in the directory
-  int threads = 0;                // overrides simulation.threads (1..256); 0: the config's
+  std::optional<int> threads;     // overrides simulation.threads (1..256); unset: the config's
   std::ostream* log = nullptr;    // progress lines and the final profile; nullptr: silent
 };
 
