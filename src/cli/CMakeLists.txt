@@ -5,6 +5,7 @@ add_executable(crushdem
   report_command.cpp
   apollonian_count_command.cpp
   bench_case_command.cpp
+  bench_checkpoint_command.cpp
   run_command.cpp
   sample_command.cpp
 )

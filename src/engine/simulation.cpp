@@ -598,6 +598,25 @@ double kick_drift_sweep(SlotArrays q, const double* __restrict xr, const double*
   return std::bit_cast<double>(max_bits);
 }
 
+// The slots kick_drift_and_clear() looks at together for a free sphere
+// (a block without one is only cleared).
+constexpr std::int64_t clear_block = 256;
+
+bool only_sub_spheres(const std::uint32_t* __restrict clump, std::int64_t begin, std::int64_t end) {
+  std::uint32_t free_count = 0;
+  for (std::int64_t i = begin; i < end; ++i) {
+    free_count += clump[i] == state::ParticleStore::no_clump ? 1 : 0;
+  }
+  return free_count == 0;
+}
+
+void clear_slot_forces(SlotArrays q, std::int64_t begin, std::int64_t end) {
+  for (std::int64_t i = begin; i < end; ++i) {
+    q.fx[i] = q.fy[i] = q.fz[i] = 0;
+    q.tx[i] = q.ty[i] = q.tz[i] = 0;
+  }
+}
+
 }  // namespace
 
 // First half: kick with the last step's forces, drift, and clear the force
@@ -617,14 +636,32 @@ void Simulation::kick_drift_and_clear(double half_dt) {
 #pragma omp parallel num_threads(settings_.threads) reduction(max : max_d2)
   {
     const auto [begin, end] = thread_slots(n);
-    const double thread_max2 = track
-                                   ? kick_drift_sweep<WithClumps, SecondHalfPending, true>(
-                                         SlotArrays(p), x_ref_.data(), y_ref_.data(), z_ref_.data(),
-                                         skin_weight_.data(), kick, g, half_dt, dt, begin, end)
-                                   : kick_drift_sweep<WithClumps, SecondHalfPending, false>(
-                                         SlotArrays(p), nullptr, nullptr, nullptr, nullptr, kick, g,
-                                         half_dt, dt, begin, end);
-    max_d2 = std::max(max_d2, thread_max2);
+    auto sweep = [&](std::int64_t from, std::int64_t to) {
+      return track ? kick_drift_sweep<WithClumps, SecondHalfPending, true>(
+                         SlotArrays(p), x_ref_.data(), y_ref_.data(), z_ref_.data(),
+                         skin_weight_.data(), kick, g, half_dt, dt, from, to)
+                   : kick_drift_sweep<WithClumps, SecondHalfPending, false>(
+                         SlotArrays(p), nullptr, nullptr, nullptr, nullptr, kick, g, half_dt, dt,
+                         from, to);
+    };
+    if constexpr (WithClumps) {
+      // Blocks of slots that hold only sub-spheres (every slot of a clump run)
+      // need no kick, no drift and no displacement check here: move_clumps()
+      // places them and checks their displacement after the move (their place
+      // before it was checked when it was made). Only their forces are cleared,
+      // a sixth of the sweep's memory traffic.
+      const std::uint32_t* clump = p.clump.data();
+      for (std::int64_t b0 = begin; b0 < end; b0 += clear_block) {
+        const std::int64_t b1 = std::min(end, b0 + clear_block);
+        if (only_sub_spheres(clump, b0, b1)) {
+          clear_slot_forces(SlotArrays(p), b0, b1);
+        } else {
+          max_d2 = std::max(max_d2, sweep(b0, b1));
+        }
+      }
+    } else {
+      max_d2 = std::max(max_d2, sweep(begin, end));
+    }
   }
   max_displacement2_ = max_d2;
   for (std::size_t w = 0; w < walls_.walls.size(); ++w) {

@@ -965,6 +965,52 @@ CriticalState critical_state(const std::vector<StageState>& records, std::size_t
   return cs;
 }
 
+// A triaxial run at one of its checkpoints: the simulation built as the fresh
+// run was (preparation friction: the same critical timestep), the state
+// restored, then the friction of the phase reached. With breakage the particles
+// are no longer the sample's (fragments have smaller critical steps): the run's
+// timestep, fixed at its start (density scaling keeps it), is the checkpoint's.
+struct RestoredRun {
+  engine::Simulation sim;
+  DriverState state;
+  std::uint32_t checkpoint_threads = 0;
+};
+RestoredRun restore_run(const io::RunConfig& config, const fs::path& restart,
+                        const std::vector<geometry::ShapeTemplate>& templates,
+                        const Protocol& protocol) {
+  const std::string source = config.source.string();
+  engine::SimulationSettings settings = cell_simulation(config, config.triaxial->stresses.front());
+  const contact::ContactLawSettings law = settings.contact;
+  settings.contact.friction = config.triaxial->preparation_friction;
+  io::Checkpoint checkpoint = io::read_checkpoint(restart);
+  if (checkpoint.config_hash != config.physics_hash) {
+    throw InputError(fmt::format(
+        "{}: written by a run with other physics than {} (physics hash {:016x} vs {:016x}); a "
+        "restart of a triaxial run may change only simulation.threads and [output]",
+        restart.string(), source, checkpoint.config_hash, config.physics_hash));
+  }
+  DriverState state = read_driver_state(checkpoint.attachments, restart.string(), protocol);
+  const std::uint32_t checkpoint_threads = checkpoint.threads;
+  state::ClumpStore clumps = checkpoint.clumps;
+  if (!all_spheres(templates)) {
+    clumps.shapes = templates;
+  }
+  if (config.breakage) {
+    settings.time.timestep = checkpoint.timestep;
+  }
+  engine::Simulation sim(settings, checkpoint.particles, std::move(clumps), source);
+  if (std::bit_cast<std::uint64_t>(sim.timestep()) !=
+      std::bit_cast<std::uint64_t>(checkpoint.timestep)) {
+    throw InputError(fmt::format("{}: timestep {:.17g} s differs from this config's {:.17g} s",
+                                 restart.string(), checkpoint.timestep, sim.timestep()));
+  }
+  io::restore_checkpoint(sim, std::move(checkpoint), restart.string());
+  if (state.leg >= 1) {
+    sim.set_contact_law(law, source);
+  }
+  return {std::move(sim), std::move(state), checkpoint_threads};
+}
+
 }  // namespace
 
 double corrected_membrane_pressure(double measured, double target, double pressure,
@@ -990,6 +1036,11 @@ double crushing_skin(const io::RunConfig& config) {
   return 0.05 * config.triaxial->d_min * ratio;
 }
 
+engine::Simulation restore_triaxial_checkpoint(const io::RunConfig& config,
+                                               const fs::path& checkpoint) {
+  const Protocol protocol = protocol_of(*config.triaxial, 1.0);
+  return restore_run(config, checkpoint, load_templates(config), protocol).sim;
+}
 TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& config) {
   std::ostream* log = options.log;
   const auto& t = *config.triaxial;
@@ -1024,37 +1075,10 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     state.d_mean = mean_diameter(*sim);
     state.v_solid = solid_volume(*sim);
   } else {
-    io::Checkpoint checkpoint = io::read_checkpoint(restart);
-    if (checkpoint.config_hash != config.physics_hash) {
-      throw InputError(fmt::format(
-          "{}: written by a run with other physics than {} (physics hash {:016x} vs {:016x}); a "
-          "restart of a triaxial run may change only simulation.threads and [output]",
-          restart.string(), source, checkpoint.config_hash, config.physics_hash));
-    }
-    state = read_driver_state(checkpoint.attachments, restart.string(), protocol);
-    checkpoint_threads = checkpoint.threads;
-    state::ClumpStore clumps = checkpoint.clumps;
-    if (!all_spheres(templates)) {
-      clumps.shapes = templates;
-    }
-    // Built as the fresh run was (preparation friction: the same critical
-    // timestep); the friction of the phase reached is set after the restore.
-    // With breakage the particles are no longer the sample's (fragments have
-    // smaller critical steps): the run's timestep, fixed at its start (density
-    // scaling keeps it), is the checkpoint's.
-    if (config.breakage) {
-      settings.time.timestep = checkpoint.timestep;
-    }
-    sim.emplace(settings, checkpoint.particles, std::move(clumps), source);
-    if (std::bit_cast<std::uint64_t>(sim->timestep()) !=
-        std::bit_cast<std::uint64_t>(checkpoint.timestep)) {
-      throw InputError(fmt::format("{}: timestep {:.17g} s differs from this config's {:.17g} s",
-                                   restart.string(), checkpoint.timestep, sim->timestep()));
-    }
-    io::restore_checkpoint(*sim, std::move(checkpoint), restart.string());
-    if (state.leg >= 1) {
-      sim->set_contact_law(law, source);
-    }
+    RestoredRun restored = restore_run(config, restart, templates, protocol);
+    sim.emplace(std::move(restored.sim));
+    state = std::move(restored.state);
+    checkpoint_threads = restored.checkpoint_threads;
     recover_wall_times(state.records,
                        fs::absolute(restart).parent_path().parent_path() / "states.csv");
   }

@@ -272,4 +272,68 @@ TEST(CliRun, AnEscapedSphereStopsTheRunAndKeepsTheLastCheckpoint) {
   }
 }
 
+TEST(CliRun, BenchCheckpointTimesTheStepsOfATriaxialCheckpoint) {
+  // A small triaxial run (110 spheres, one stage capped at 3000 steps) for its
+  // stage-000 checkpoint, then bench-checkpoint on it: one line of JSON with the
+  // checkpoint's particles, the steps asked for and a rebuild at least (the
+  // restore forces one); the same final state twice; nothing written.
+  const fs::path dir = crushdem::test::fresh_directory("bench_checkpoint");
+  const std::string cell =
+      "[simulation]\nsafety_factor = 0.2\ngravity = [0, 0, 0]\nlocal_damping = 0.7\nthreads = 1\n"
+      "[contact]\nlaw = \"linear\"\neffective_modulus = 5e9\nfriction = 0.5\n"
+      "[cell]\nradius = 0.005\nheight = 0.02\nn_around = 20\nn_rings = 11\n"
+      "membrane_max_speed = 1.0\nplaten_max_speed = 1.0\n"
+      "[sample]\ncount = 110\nd = 0.002\npreparation_friction = 0.1\n"
+      "[protocol]\nstresses = [1e5]\n"
+      "[equilibrium]\ncheck_interval = 500\nmax_steps = 3000\n"
+      "[output]\ndirectory = \"out\"\nprogress_interval = 0\n";
+  write_text(dir / "cell.toml", cell);
+  ASSERT_EQ(run_crushdem("run " + (dir / "cell.toml").string() + " --quiet").exit_code, 0);
+  const fs::path checkpoint = dir / "out/checkpoints/stage-000.ckpt";
+  ASSERT_TRUE(fs::exists(checkpoint));
+  const auto listing = [&] {
+    std::vector<std::string> names;
+    for (const auto& e : fs::recursive_directory_iterator(dir)) {
+      names.push_back(e.path().string());
+    }
+    std::sort(names.begin(), names.end());
+    return names;
+  };
+  const auto before = listing();
+  const std::string bench = "bench-checkpoint " + (dir / "cell.toml").string() + " " +
+                            checkpoint.string() + " --steps 300";
+  const auto a = run_crushdem(bench);
+  ASSERT_EQ(a.exit_code, 0) << a.output;
+  for (const char* e : {"\"spheres\":110", "\"bodies\":110", "\"steps\":300", "\"threads\":1",
+                        "\"steps_per_s\":", "\"stage_s\":", "\"contact_forces\":"}) {
+    EXPECT_NE(a.output.find(e), std::string::npos) << e << " in " << a.output;
+  }
+  EXPECT_EQ(a.output.find("\"neighbour_builds\":0"), std::string::npos) << a.output;
+  auto hash = [](const std::string& text) {
+    const auto at = text.find("\"state_hash\"");
+    return text.substr(at, text.find(',', at) - at);
+  };
+  const auto b = run_crushdem(bench);
+  ASSERT_EQ(b.exit_code, 0) << b.output;
+  EXPECT_EQ(hash(a.output), hash(b.output));
+  const auto two = run_crushdem(bench + " --threads 2");
+  ASSERT_EQ(two.exit_code, 0) << two.output;
+  EXPECT_NE(two.output.find("\"threads\":2"), std::string::npos) << two.output;
+  EXPECT_EQ(listing(), before) << "bench-checkpoint wrote a file";
+  // Bad input: exit 2 naming what is wrong.
+  const auto steps = run_crushdem(bench + " --steps 0");
+  EXPECT_EQ(steps.exit_code, 2) << steps.output;
+  EXPECT_NE(steps.output.find("--steps"), std::string::npos) << steps.output;
+  const Case bed = make_case("bench_checkpoint_bed", base);
+  const auto not_cell =
+      run_crushdem("bench-checkpoint " + bed.config.string() + " " + checkpoint.string());
+  EXPECT_EQ(not_cell.exit_code, 2) << not_cell.output;
+  EXPECT_NE(not_cell.output.find("[cell]"), std::string::npos) << not_cell.output;
+  write_text(dir / "other.toml", replaced(cell, "friction = 0.5", "friction = 0.4"));
+  const auto other =
+      run_crushdem("bench-checkpoint " + (dir / "other.toml").string() + " " + checkpoint.string());
+  EXPECT_EQ(other.exit_code, 2) << other.output;
+  EXPECT_NE(other.output.find("other physics"), std::string::npos) << other.output;
+}
+
 }  // namespace

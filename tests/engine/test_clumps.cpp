@@ -171,6 +171,49 @@ TEST(ClumpDynamics, SubSpheresOfOneClumpNeverInteract) {
   EXPECT_EQ(c.wz[0], 0.0);
 }
 
+TEST(ClumpDynamics, FreeSpheresAmongSubSpheresFallFreely) {
+  // A free sphere before 120 clumps' 360 sub-spheres and one after them, all far
+  // apart, under gravity: the first half step skips blocks of 256 slots that
+  // hold only sub-spheres (move_clumps places those), so this checks that a block
+  // with a free sphere, at its start or its end, is still integrated:
+  // z = z0 + v0 t - g t^2 / 2 (velocity Verlet is exact for a constant force).
+  auto s = free_space();
+  s.gravity = {0, 0, -9.81};
+  ClumpStore clumps;
+  clumps.shapes.push_back(asymmetric_shape());
+  ParticleStore elements;
+  crushdem::state::SphereInit free_sphere;
+  free_sphere.radius = r0;
+  free_sphere.density = density;
+  free_sphere.vz = 0.3;
+  elements.add(free_sphere);  // slot 0
+  for (int k = 0; k < 120; ++k) {
+    ClumpInit init;
+    init.diameter = clumps.shapes[0].equivalent_diameter();
+    init.density = density;
+    init.position = {10 * r0 * (k + 1), 0, 0};
+    clumps.add(init, elements);
+  }
+  free_sphere.x = -10 * r0;
+  free_sphere.vz = -0.2;
+  elements.add(free_sphere);  // slot 361
+  ASSERT_EQ(elements.size(), 362U);
+  s.time.timestep = 1e-6;
+  Simulation sim(s, std::move(elements), std::move(clumps));
+  const int steps = 2000;
+  sim.run(steps);
+  const double t = steps * 1e-6;
+  const auto& p = sim.particles();
+  ASSERT_EQ(p.clump[0], ParticleStore::no_clump);
+  ASSERT_EQ(p.clump[361], ParticleStore::no_clump);
+  EXPECT_NEAR(p.z[0], 0.3 * t - 0.5 * 9.81 * t * t, 1e-12);
+  EXPECT_NEAR(p.vz[0], 0.3 - 9.81 * t, 1e-12);
+  EXPECT_NEAR(p.z[361], -0.2 * t - 0.5 * 9.81 * t * t, 1e-12);
+  EXPECT_NEAR(p.x[361], -10 * r0, 1e-15);
+  // The clumps fall alike.
+  EXPECT_NEAR(sim.clumps().z[60], -0.5 * 9.81 * t * t, 1e-12);
+}
+
 TEST(ClumpDynamics, ClumpRestingOnAPlaneCarriesItsWeight) {
   // Clump C (three equal sub-spheres on a triangle), dropped tilted onto a floor.
   const ShapeTemplate shape("C", {SubSphere{{0.57735 * r0, 0, 0}, r0},

@@ -14,6 +14,7 @@
 
 #include "../test_temp.hpp"
 #include "crushdem/core/error.hpp"
+#include "crushdem/experiment/diagnostics.hpp"
 #include "crushdem/experiment/run_driver.hpp"
 #include "crushdem/experiment/triaxial.hpp"
 #include "crushdem/io/checkpoint.hpp"
@@ -319,6 +320,33 @@ TEST(Triaxial, RefusesACheckpointOfOtherPhysics) {
     }
     EXPECT_FALSE(fs::exists(other / "out"));
   }
+  // restore_triaxial_checkpoint (crushdem bench-checkpoint's state) is the
+  // restart's: the checkpoint's clock and particles, the same refusal, and
+  // two restores step to the same state.
+  crushdem::test::write_text(dir / "whole/config.toml", text);
+  const auto config = crushdem::io::read_run_config(dir / "whole/config.toml");
+  const auto stored = crushdem::io::read_checkpoint(checkpoint);
+  auto restored = crushdem::experiment::restore_triaxial_checkpoint(config, checkpoint);
+  EXPECT_EQ(restored.step_count(), stored.step);
+  EXPECT_EQ(restored.particles().size(), stored.particles.size());
+  EXPECT_EQ(crushdem::experiment::state_hash(restored.particles()),
+            crushdem::experiment::state_hash(stored.particles));
+  auto again = crushdem::experiment::restore_triaxial_checkpoint(config, checkpoint);
+  restored.run(200);
+  again.run(200);
+  EXPECT_NE(crushdem::experiment::state_hash(restored.particles()),
+            crushdem::experiment::state_hash(stored.particles));
+  EXPECT_EQ(crushdem::experiment::state_hash(restored.particles()),
+            crushdem::experiment::state_hash(again.particles()));
+  crushdem::test::write_text(dir / "other_0/config.toml", others[0]);
+  try {
+    crushdem::experiment::restore_triaxial_checkpoint(
+        crushdem::io::read_run_config(dir / "other_0/config.toml"), checkpoint);
+    ADD_FAILURE() << "no error for other physics";
+  } catch (const crushdem::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("other physics"), std::string::npos) << e.what();
+  }
+
   // The same physics with other outputs and threads is accepted.
   std::string same = changed("keep_checkpoints = 0", "keep_checkpoints = 2");
   same.replace(same.find("threads = 1"), 11, "threads = 2");

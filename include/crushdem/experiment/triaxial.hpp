@@ -27,6 +27,7 @@
 #include <filesystem>
 #include <iosfwd>
 
+#include "crushdem/engine/simulation.hpp"
 #include "crushdem/experiment/run_driver.hpp"
 #include "crushdem/io/run_config.hpp"
 
@@ -61,6 +62,13 @@ double corrected_membrane_pressure(double measured, double target, double pressu
 // D2's members). Fixed for the run, so a restart from fragments gets the same.
 // `config` must hold triaxial settings.
 double crushing_skin(const io::RunConfig& config);
+
+// The simulation of a triaxial run at one of its checkpoints, exactly as a
+// restart restores it (crushdem bench-checkpoint times the engine on it). An
+// InputError if the checkpoint is another run's (physics hash, timestep).
+// `config` must hold triaxial settings.
+engine::Simulation restore_triaxial_checkpoint(const io::RunConfig& config,
+                                               const std::filesystem::path& checkpoint);
 
 // `config` must hold triaxial settings (read_run_config of a [cell] config).
 TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& config);

@@ -1,0 +1,103 @@
+// `crushdem bench-checkpoint CONFIG CHECKPOINT`: time the engine's steps on a
+// real state, a triaxial run's checkpoint (a crushed clump D sample has
+// hundreds of thousands of sub-spheres spanning 100x in size: no synthetic bed
+// is like it). The state is restored exactly as `crushdem run --restart` does,
+// then Simulation::step() runs --steps times with no driver around it (no
+// equilibrium checks, no breakage, no output) and one line of JSON gives the
+// rate and the engine's stage times. Nothing is written.
+#include <fmt/format.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "commands.hpp"
+#include "crushdem/core/error.hpp"
+#include "crushdem/engine/simulation.hpp"
+#include "crushdem/experiment/diagnostics.hpp"
+#include "crushdem/experiment/triaxial.hpp"
+#include "crushdem/io/run_config.hpp"
+
+namespace crushdem::cli {
+
+namespace {
+
+struct BenchCheckpointOptions {
+  std::string config;
+  std::string checkpoint;
+  long long steps = 1000;
+  int threads = 1;
+};
+
+void bench_checkpoint(const BenchCheckpointOptions& o) {
+  if (o.steps < 1 || o.steps > 100'000'000) {
+    throw InputError("command line", "--steps", std::to_string(o.steps),
+                     "an integer from 1 to 1e8");
+  }
+  if (o.threads < 1 || o.threads > 256) {
+    throw InputError("command line", "--threads", std::to_string(o.threads),
+                     "an integer from 1 to 256");
+  }
+  io::RunConfig config = io::read_run_config(o.config);
+  if (!config.triaxial) {
+    throw InputError(o.config, "[cell]", "(missing)",
+                     "a triaxial config (the run that wrote the checkpoint)");
+  }
+  config.simulation.threads = o.threads;
+  engine::Simulation sim = experiment::restore_triaxial_checkpoint(config, o.checkpoint);
+  const std::size_t builds_before = sim.broad_phase().builds();
+  const auto start = std::chrono::steady_clock::now();
+  sim.run(static_cast<std::uint64_t>(o.steps));
+  const double loop_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  nlohmann::json stages;
+  for (int k = 0; k < static_cast<int>(engine::Stage::count); ++k) {
+    stages[engine::stage_name(static_cast<engine::Stage>(k))] = sim.stage_times().seconds[k];
+  }
+  const auto spheres = sim.particles().size();
+  const auto steps = static_cast<double>(o.steps);
+  const nlohmann::json line = {
+      {"checkpoint", o.checkpoint},
+      {"threads", o.threads},
+      {"steps", o.steps},
+      {"bodies", sim.clumps().empty() ? spheres : sim.clumps().size()},
+      {"spheres", spheres},
+      {"wall_s", loop_s},
+      {"steps_per_s", steps / loop_s},
+      {"sphere_steps_per_s", static_cast<double>(spheres) * steps / loop_s},
+      {"neighbour_builds", sim.broad_phase().builds() - builds_before},
+      {"candidate_pairs", sim.pair_contacts().size()},
+      {"contacts", sim.contact_count()},
+      {"stage_s", stages},
+      // Of the final particles (positions, velocities, ...): equal for two
+      // binaries that do the same arithmetic.
+      {"state_hash", fmt::format("{:016x}", experiment::state_hash(sim.particles()))},
+  };
+  std::cout << line.dump() << '\n';
+}
+
+}  // namespace
+
+void register_bench_checkpoint(CLI::App& app) {
+  auto o = std::make_shared<BenchCheckpointOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "bench-checkpoint",
+      "Time the engine on a triaxial run's checkpoint: restore it as `crushdem run --restart`\n"
+      "does, run --steps bare steps (no equilibrium checks, breakage or output) and print one\n"
+      "line of JSON (steps_per_s, sphere_steps_per_s, neighbour_builds, stage_s, ...).\n"
+      "Nothing is written. docs/benchmarks.md, \"Crushing\".\n"
+      "Example: crushdem bench-checkpoint examples/paper/clumps-D-800.toml\n"
+      "         runs/paper/clumps-D-800/checkpoints/stage-009.ckpt --steps 2000");
+  cmd->add_option("CONFIG", o->config, "The run's TOML config")->required();
+  cmd->add_option("CHECKPOINT", o->checkpoint,
+                  "A checkpoint of that run (checkpoints/stage-*.ckpt)")
+      ->required();
+  cmd->add_option("--steps", o->steps, "Steps to time (default 1000)");
+  cmd->add_option("--threads", o->threads, "OpenMP threads (default 1)");
+  cmd->callback([o] { bench_checkpoint(*o); });
+}
+
+}  // namespace crushdem::cli
