@@ -29,6 +29,7 @@ struct BenchCheckpointOptions {
   std::string config;
   std::string checkpoint;
   long long steps = 1000;
+  long long warmup = 0;
   int threads = 1;
 };
 
@@ -36,6 +37,9 @@ void bench_checkpoint(const BenchCheckpointOptions& o) {
   if (o.steps < 1 || o.steps > 100'000'000) {
     throw InputError("command line", "--steps", std::to_string(o.steps),
                      "an integer from 1 to 1e8");
+  }
+  if (o.warmup < 0 || o.warmup > 100'000'000) {
+    throw InputError("command line", "--warmup", std::to_string(o.warmup), "an integer from 0 to 1e8");
   }
   if (o.threads < 1 || o.threads > 256) {
     throw InputError("command line", "--threads", std::to_string(o.threads),
@@ -48,6 +52,10 @@ void bench_checkpoint(const BenchCheckpointOptions& o) {
   }
   config.simulation.threads = o.threads;
   engine::Simulation sim = experiment::restore_triaxial_checkpoint(config, o.checkpoint);
+  // The first steps after a restore rebuild the lists from scratch (and touch
+  // their memory for the first time): --warmup leaves them out of the timing.
+  sim.run(static_cast<std::uint64_t>(o.warmup));
+  const engine::StageTimes times_before = sim.stage_times();
   const std::size_t builds_before = sim.broad_phase().builds();
   const auto start = std::chrono::steady_clock::now();
   sim.run(static_cast<std::uint64_t>(o.steps));
@@ -55,7 +63,8 @@ void bench_checkpoint(const BenchCheckpointOptions& o) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   nlohmann::json stages;
   for (int k = 0; k < static_cast<int>(engine::Stage::count); ++k) {
-    stages[engine::stage_name(static_cast<engine::Stage>(k))] = sim.stage_times().seconds[k];
+    stages[engine::stage_name(static_cast<engine::Stage>(k))] =
+        sim.stage_times().seconds[k] - times_before.seconds[k];
   }
   const auto spheres = sim.particles().size();
   const auto steps = static_cast<double>(o.steps);
@@ -63,6 +72,7 @@ void bench_checkpoint(const BenchCheckpointOptions& o) {
       {"checkpoint", o.checkpoint},
       {"threads", o.threads},
       {"steps", o.steps},
+      {"warmup", o.warmup},
       {"bodies", sim.clumps().empty() ? spheres : sim.clumps().size()},
       {"spheres", spheres},
       {"wall_s", loop_s},
@@ -87,7 +97,8 @@ void register_bench_checkpoint(CLI::App& app) {
       "bench-checkpoint",
       "Time the engine on a triaxial run's checkpoint: restore it as `crushdem run --restart`\n"
       "does, run --steps bare steps (no equilibrium checks, breakage or output) and print one\n"
-      "line of JSON (steps_per_s, sphere_steps_per_s, neighbour_builds, stage_s, ...).\n"
+      "line of JSON (steps_per_s, sphere_steps_per_s, neighbour_builds, stage_s, ...); --warmup N\n"
+      "steps first, untimed (the first rebuilds after a restore touch fresh memory).\n"
       "Nothing is written. docs/benchmarks.md, \"Crushing\".\n"
       "Example: crushdem bench-checkpoint examples/paper/clumps-D-800.toml\n"
       "         runs/paper/clumps-D-800/checkpoints/stage-009.ckpt --steps 2000");
@@ -96,6 +107,7 @@ void register_bench_checkpoint(CLI::App& app) {
                   "A checkpoint of that run (checkpoints/stage-*.ckpt)")
       ->required();
   cmd->add_option("--steps", o->steps, "Steps to time (default 1000)");
+  cmd->add_option("--warmup", o->warmup, "Steps run before the timed ones, not timed (default 0)");
   cmd->add_option("--threads", o->threads, "OpenMP threads (default 1)");
   cmd->callback([o] { bench_checkpoint(*o); });
 }

@@ -319,11 +319,20 @@ TEST(CliRun, BenchCheckpointTimesTheStepsOfATriaxialCheckpoint) {
   const auto two = run_crushdem(bench + " --threads 2");
   ASSERT_EQ(two.exit_code, 0) << two.output;
   EXPECT_NE(two.output.find("\"threads\":2"), std::string::npos) << two.output;
+  // 100 untimed steps first, then 200: the state of 300 steps.
+  const auto warm = run_crushdem("bench-checkpoint " + (dir / "cell.toml").string() + " " +
+                                 checkpoint.string() + " --warmup 100 --steps 200");
+  ASSERT_EQ(warm.exit_code, 0) << warm.output;
+  EXPECT_NE(warm.output.find("\"warmup\":100"), std::string::npos) << warm.output;
+  EXPECT_EQ(hash(warm.output), hash(a.output));
   EXPECT_EQ(listing(), before) << "bench-checkpoint wrote a file";
   // Bad input: exit 2 naming what is wrong.
   const auto steps = run_crushdem(bench + " --steps 0");
   EXPECT_EQ(steps.exit_code, 2) << steps.output;
   EXPECT_NE(steps.output.find("--steps"), std::string::npos) << steps.output;
+  const auto warmup = run_crushdem(bench + " --warmup -1");
+  EXPECT_EQ(warmup.exit_code, 2) << warmup.output;
+  EXPECT_NE(warmup.output.find("--warmup"), std::string::npos) << warmup.output;
   const Case bed = make_case("bench_checkpoint_bed", base);
   const auto not_cell =
       run_crushdem("bench-checkpoint " + bed.config.string() + " " + checkpoint.string());
