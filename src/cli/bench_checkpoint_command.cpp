@@ -4,7 +4,7 @@
 // is like it). The state is restored exactly as `crushdem run --restart` does,
 // then Simulation::step() runs --steps times with no driver around it (no
 // equilibrium checks, no breakage, no output) and one line of JSON gives the
-// rate and the engine's stage times. Nothing is written.
+// rate, the engine's stage times and the final state's hash. Nothing is written.
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>

@@ -648,8 +648,8 @@ void Simulation::kick_drift_and_clear(double half_dt) {
       // Blocks of slots that hold only sub-spheres (every slot of a clump run)
       // need no kick, no drift and no displacement check here: move_clumps()
       // places them and checks their displacement after the move (their place
-      // before it was checked when it was made). Only their forces are cleared,
-      // a sixth of the sweep's memory traffic.
+      // before it was checked when it was made). Only their forces are cleared:
+      // 6 of the ~22 arrays the sweep streams.
       const std::uint32_t* clump = p.clump.data();
       for (std::int64_t b0 = begin; b0 < end; b0 += clear_block) {
         const std::int64_t b1 = std::min(end, b0 + clear_block);
