@@ -7,6 +7,7 @@
 
 #include "commands.hpp"
 #include "crushdem/core/error.hpp"
+#include "crushdem/core/stop_request.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -30,6 +31,9 @@ int main(int argc, char** argv) {
   } catch (const crushdem::InputError& e) {
     std::cerr << "crushdem: error: " << e.what() << '\n';
     return 2;
+  } catch (const crushdem::StopRequested& e) {
+    std::cerr << "crushdem: " << e.what() << '\n';
+    return 128 + e.signal();
   } catch (const crushdem::RuntimeFault& e) {
     std::cerr << "crushdem: runtime fault: " << e.what() << '\n';
     return 1;

@@ -19,7 +19,8 @@ void register_run(CLI::App& app) {
   auto quiet = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand(
       "run",
-      "Run a DEM simulation of spheres or clumps described by a TOML config (every key: docs/config.md).\n"
+      "Run a DEM simulation of spheres or clumps described by a TOML config (every key: "
+      "docs/config.md).\n"
       "Writes into the run directory ([output] directory, default runs/<config name>/ beside\n"
       "the config): config.toml (copy), states.csv (one row per state_interval: step, time,\n"
       "kinetic_energy, contacts, wall_contacts, max_overlap_rel, unbalanced_force_ratio and\n"
@@ -31,7 +32,8 @@ void register_run(CLI::App& app) {
       "continuation is bit-identical to an uninterrupted run with the same thread count\n"
       "(docs/checkpoints.md). With a [cell] table the config is a triaxial experiment\n"
       "(docs/triaxial.md): sample preparation and isotropic stress stages, one states.csv row\n"
-      "and one snapshot per stage, and report.md with the e-log p curve at the end.\n"
+      "and one snapshot per stage, and report.md with the e-log p curve at the end; SIGINT or\n"
+      "SIGTERM stops it at its next equilibrium check with a checkpoint (exit 128 + signal).\n"
       "Examples: crushdem run examples/settle-bed.toml; crushdem run examples/iso-spheres.toml");
   cmd->add_option("CONFIG", options->config, "TOML config file")->required();
   auto* restart = cmd->add_option("--restart", options->restart,

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "crushdem/core/error.hpp"
+#include "crushdem/core/stop_request.hpp"
 #include "crushdem/engine/simulation.hpp"
 #include "crushdem/experiment/crushing.hpp"
 #include "crushdem/experiment/diagnostics.hpp"
@@ -1243,6 +1244,8 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
 
   // ---- The legs: the preparation (compaction with low friction, then the
   // friction restored), then the stages; from where a checkpoint left off.
+  // SIGINT / SIGTERM: a checkpoint at the next equilibrium check, then a stop.
+  const StopHandlers stop_handlers;
   double preparation_wall_s = 0;
   try {
     while (state.leg < legs) {
@@ -1253,6 +1256,16 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       }
       auto at_check = [&](const StageProgress&) {
         const std::uint64_t s = sim->step_count();
+        if (const int signal = stop_requested(); signal != 0) {
+          // A clean stop (SIGINT, SIGTERM): this check is a restart point.
+          const fs::path file =
+              dir / "checkpoints" / fmt::format("stage-{:03d}-step-{:012d}.ckpt", stage, s);
+          write_checkpoint(file);
+          clear_stop_request();
+          throw StopRequested(signal, fmt::format("stopped by {} at step {} (stage {}); checkpoint "
+                                                  "{} (--resume continues from it)",
+                                                  signal_name(signal), s, stage, file.string()));
+        }
         if (checkpoint_every == 0 ||
             s / checkpoint_every == (s - t.check_interval) / checkpoint_every) {
           return;

@@ -345,4 +345,32 @@ TEST(CliRun, BenchCheckpointTimesTheStepsOfATriaxialCheckpoint) {
   EXPECT_NE(other.output.find("other physics"), std::string::npos) << other.output;
 }
 
+TEST(CliRun, SigtermStopsATriaxialRunAtACheckpoint) {
+  // A triaxial run long enough (five slow stages of up to 50,000 steps) sent
+  // SIGTERM after 1 s: it writes a checkpoint at its next equilibrium check and
+  // exits with 128 + 15, saying where to resume; no summary.json.
+  const fs::path dir = crushdem::test::fresh_directory("sigterm");
+  write_text(dir / "cell.toml",
+             "[simulation]\nsafety_factor = 0.2\ngravity = [0, 0, 0]\nlocal_damping = 0.7\n"
+             "threads = 1\n"
+             "[contact]\nlaw = \"linear\"\neffective_modulus = 5e9\nfriction = 0.5\n"
+             "[cell]\nradius = 0.005\nheight = 0.02\nn_around = 20\nn_rings = 11\n"
+             "membrane_max_speed = 0.05\nplaten_max_speed = 0.05\n"
+             "[sample]\ncount = 110\nd = 0.002\npreparation_friction = 0.1\n"
+             "[protocol]\nstresses = [1e5, 2e5, 3e5, 4e5, 5e5]\n"
+             "[equilibrium]\ncheck_interval = 500\nmax_steps = 50000\n"
+             "[output]\ndirectory = \"out\"\nprogress_interval = 0\n");
+  const auto r = run_crushdem("run " + (dir / "cell.toml").string() +
+                              " --quiet 2>&1 & pid=$!; sleep 1; kill -TERM $pid; wait $pid");
+  EXPECT_EQ(r.exit_code, 128 + 15) << r.output;
+  EXPECT_NE(r.output.find("stopped by SIGTERM"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--resume"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir / "out/summary.json"));
+  bool within = false;
+  for (const auto& e : fs::directory_iterator(dir / "out/checkpoints")) {
+    within = within || e.path().filename().string().find("-step-") != std::string::npos;
+  }
+  EXPECT_TRUE(within) << "no checkpoint within the stage";
+}
+
 }  // namespace

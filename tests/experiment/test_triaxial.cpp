@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <map>
 #include <sstream>
@@ -14,6 +15,7 @@
 
 #include "../test_temp.hpp"
 #include "crushdem/core/error.hpp"
+#include "crushdem/core/stop_request.hpp"
 #include "crushdem/experiment/diagnostics.hpp"
 #include "crushdem/experiment/run_driver.hpp"
 #include "crushdem/experiment/triaxial.hpp"
@@ -249,6 +251,25 @@ TEST(Triaxial, RestartsFromCheckpointsContinueIdentically) {
   std::sort(within.begin(), within.end());
   ASSERT_GT(within.size(), 10U);
   EXPECT_EQ(within.front().filename().string().rfind("stage-000-step-", 0), 0U);
+
+  // A stop request (SIGTERM, as the handler records it): a checkpoint at the
+  // next equilibrium check and StopRequested, no summary; --resume then ends
+  // as the uninterrupted run, bit for bit.
+  fs::create_directories(dir / "stopped");
+  crushdem::request_stop(SIGTERM);
+  try {
+    run(dir / "stopped", text);
+    ADD_FAILURE() << "the run did not stop";
+  } catch (const crushdem::StopRequested& e) {
+    EXPECT_EQ(e.signal(), SIGTERM);
+    EXPECT_NE(std::string(e.what()).find("stopped by SIGTERM"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("--resume"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(crushdem::stop_requested(), 0);
+  EXPECT_FALSE(fs::exists(dir / "stopped/out/summary.json"));
+  EXPECT_TRUE(fs::exists(dir / "stopped/out/checkpoints/stage-000-step-000000000500.ckpt"));
+  const auto stopped = run(dir / "stopped", text, {}, true);
+  EXPECT_EQ(stopped.state_hash, whole.state_hash);
 
   // From the end of stage 1, into another directory.
   fs::create_directories(dir / "from_stage_1");
