@@ -28,8 +28,9 @@ Reads (written by `crushdem run` with a [triaxial] section and [breakage] on):
                          before (the population the breaks came from)
   RUN_DIR/config.toml    the run's config: [breakage] weibull_modulus m (3.3 when absent; a
                          missing file gives a warning and m = 3.3)
-  RUN_DIR/summary.json   optional: its "wall_s" is the run's wall time when it is a number;
-                         otherwise the sum of states.csv's wall_s
+  RUN_DIR/summary.json   optional: its "wall_s" is the run's wall time when it is a number
+                         and the run was not restarted; otherwise the sum of states.csv's
+                         wall_s (a restarted run's summary times its last continuation only)
 
 Rules (also in docs/validation.md, "How the figures are made"):
 
@@ -341,7 +342,9 @@ def read_weibull_modulus(path, warnings):
 
 
 def read_summary_wall(path):
-    """summary.json's wall_s, or None when the file or the key is absent."""
+    """summary.json's wall_s, or None when the file or the key is absent, or when the run
+    was restarted ("restarted_from"): its wall_s is then the last continuation's only, and
+    states.csv's per-stage wall_s (carried over by the restart) give the whole run's."""
     if not os.path.isfile(path):
         return None
     try:
@@ -349,6 +352,8 @@ def read_summary_wall(path):
             summary = json.load(f)
     except (ValueError, UnicodeDecodeError) as exc:
         raise RunDirError(f"{path}: not valid JSON ({exc})")
+    if isinstance(summary, dict) and summary.get("restarted_from"):
+        return None
     wall = summary.get("wall_s") if isinstance(summary, dict) else None
     if isinstance(wall, bool) or not isinstance(wall, (int, float)) or not math.isfinite(wall):
         return None

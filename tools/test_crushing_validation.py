@@ -345,6 +345,15 @@ class CrushingValidationTest(unittest.TestCase):
         r = last_json(run_main([self.dir, "--json-only"])[1])
         self.assertAlmostEqual(r["wall_s"], sum(10.0 * (k + 1) for k in range(STAGES)))
 
+    def test_wall_time_of_a_restarted_run_is_the_stages_sum(self):
+        # A restarted run's summary.json times its last continuation only.
+        make_run(self.dir)
+        with open(os.path.join(self.dir, "summary.json"), "w") as f:
+            json.dump({"status": "completed", "wall_s": 5.0,
+                       "restarted_from": "x/checkpoints/stage-009.ckpt"}, f)
+        r = last_json(run_main([self.dir, "--json-only"])[1])
+        self.assertAlmostEqual(r["wall_s"], sum(10.0 * (k + 1) for k in range(STAGES)))
+
     def test_missing_column_exits_2_naming_file_and_column(self):
         make_run(self.dir, drop_column="v_sm_star")
         code, out, err = run_main([self.dir])
