@@ -1042,6 +1042,7 @@ engine::Simulation restore_triaxial_checkpoint(const io::RunConfig& config,
   const Protocol protocol = protocol_of(*config.triaxial, 1.0);
   return restore_run(config, checkpoint, load_templates(config), protocol).sim;
 }
+
 TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& config) {
   std::ostream* log = options.log;
   const auto& t = *config.triaxial;
@@ -1256,10 +1257,11 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       }
       auto at_check = [&](const StageProgress&) {
         const std::uint64_t s = sim->step_count();
+        // A checkpoint within the leg, at this check (a restart point).
+        const fs::path file =
+            dir / "checkpoints" / fmt::format("stage-{:03d}-step-{:012d}.ckpt", stage, s);
         if (const int signal = stop_requested(); signal != 0) {
-          // A clean stop (SIGINT, SIGTERM): this check is a restart point.
-          const fs::path file =
-              dir / "checkpoints" / fmt::format("stage-{:03d}-step-{:012d}.ckpt", stage, s);
+          // A clean stop (SIGINT, SIGTERM).
           write_checkpoint(file);
           clear_stop_request();
           throw StopRequested(signal, fmt::format("stopped by {} at step {} (stage {}); checkpoint "
@@ -1270,8 +1272,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
             s / checkpoint_every == (s - t.check_interval) / checkpoint_every) {
           return;
         }
-        write_checkpoint(dir / "checkpoints" /
-                         fmt::format("stage-{:03d}-step-{:012d}.ckpt", stage, s));
+        write_checkpoint(file);
         const int keep = config.output.keep_checkpoints;
         std::vector<fs::path> within;
         for (const auto& c : list_checkpoints(dir / "checkpoints")) {
