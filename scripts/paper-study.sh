@@ -12,7 +12,7 @@
 # the long pole, alone in one lane, the other cases one after another in the
 # other (with no D, the cases alternate between the lanes). On two cores that
 # beats one case at a time on two threads (clump runs gain ~1.6x from the
-# second thread, two runs 2x). Each case's output goes to OUT_DIR/CASE.log.
+# second thread, two runs 2x). Each case's output is appended to OUT_DIR/CASE.log.
 #
 # Resumable: a case whose run directory has a summary.json is skipped; one with
 # checkpoints continues from its last (crushdem run --resume). The large sample
@@ -73,8 +73,15 @@ else
   lane() {
     local c
     for c in "$@"; do
+      # A finished case keeps its log (the run's history); only a run writes it.
+      if [[ -f $out/$c/summary.json ]]; then
+        echo "paper-study: $c done already ($out/$c/summary.json)"
+        continue
+      fi
+      # A resumed case appends to its log, so the earlier part's progress stays.
       echo "paper-study: $c started ($out/$c.log)"
-      run_case "$c" --threads 1 >"$out/$c.log" 2>&1 || { echo "paper-study: $c failed: $out/$c.log" >&2; return 1; }
+      echo "paper-study: $c started $(date -u '+%F %T UTC')" >>"$out/$c.log"
+      run_case "$c" --threads 1 >>"$out/$c.log" 2>&1 || { echo "paper-study: $c failed: $out/$c.log" >&2; return 1; }
       echo "paper-study: $c finished"
     done
   }
