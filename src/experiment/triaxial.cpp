@@ -1403,7 +1403,10 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       {"physics_hash", fmt::format("{:016x}", config.physics_hash)},
       {"seed", config.seed},
       {"threads", config.simulation.threads},
-      {"particles", bodies},
+      // Bodies at the end (a crushing run's fragments counted), and at this
+      // run's (re)start: a restart's start holds the fragments made before it.
+      {"particles", body_count(*sim)},
+      {"particles_at_start", bodies},
       {"spheres", sim->particles().size()},
       {"clumps", sim->clumps().size()},
       {"timestep", sim->timestep()},

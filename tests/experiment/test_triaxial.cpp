@@ -463,6 +463,14 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
     const auto at = summary.find("\"neighbour_rebuilds_this_run\": ");
     ASSERT_NE(at, std::string::npos);
     EXPECT_GT(std::stol(summary.substr(at + 31)), 10);
+    // The bodies at the end, fragments counted, and at the start.
+    const auto count_of = [&](const std::string& key) {
+      const auto k = summary.find("\"" + key + "\": ");
+      EXPECT_NE(k, std::string::npos) << key;
+      return k == std::string::npos ? -1.0 : std::stod(summary.substr(k + key.size() + 4));
+    };
+    EXPECT_EQ(count_of("particles"), 110.0 + breaks);
+    EXPECT_EQ(count_of("particles_at_start"), 110.0);
   }
   // The PSD of the last stage: every body once, 100 % finer at the top.
   std::istringstream psd(crushdem::test::read_text(dir / "whole/out/psd/stage-002.csv"));
