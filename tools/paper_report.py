@@ -88,6 +88,7 @@ missing or malformed input (the message names the path and what is missing); 1 a
 (a traceback is printed).
 """
 import argparse
+import json
 import math
 import os
 import re
@@ -110,12 +111,13 @@ CASE_KEYS = ["case", "run", "kind", "clump_d", "shapes", "weibull_modulus", "par
              "compression_law_slope", "ncl_deviation", "ncl_r2", "ncl_points", "ncl_pass",
              "fractal_d", "fractal_r2", "fractal_fit_decades", "fractal_pass", "evsm_slope",
              "evsm_r2", "evsm_points", "evsm_pass", "evz5_slope", "evz5_r2", "wall_s",
-             "unconverged_stages", "warnings"]
+             "unconverged_stages", "completed", "warnings"]
 SUMMARY_KEYS = ["case", "cases", "spheres_cases", "clump_cases", "ncl_pass_count",
                 "fractal_pass_count", "evsm_pass_count", "spheres_evsm_spread",
                 "clump_d_evsm_ratio", "verdict_ncl", "verdict_fractal", "verdict_evsm",
                 "verdict_z5", "verdict_apollonian", "apollonian_d", "apollonian_d_decades",
-                "apollonian_n_vsm_slope", "apollonian_n_vsm_r2", "wall_s_total", "warnings"]
+                "apollonian_n_vsm_slope", "apollonian_n_vsm_r2", "wall_s_total",
+                "unfinished_cases", "warnings"]
 
 AGREES, DISAGREES, NOT_MEASURED = "agrees", "disagrees", "not measured"
 
@@ -232,6 +234,31 @@ def read_apollonian(folder):
 # ---------------------------------------------------------------- the cases
 
 
+def read_completed(run_dir, r, warnings):
+    """True when RUN_DIR/summary.json says the run completed; else a warning naming the last
+    recorded stage (an unfinished run, still going or stopped: its figures are so far)."""
+    path = os.path.join(run_dir, "summary.json")
+    status = None
+    if os.path.isfile(path):
+        try:
+            with open(path) as f:
+                summary = json.load(f)
+            status = summary.get("status") if isinstance(summary, dict) else None
+        except (OSError, ValueError):
+            status = "unreadable"
+    if status == "completed":
+        return True
+    config = os.path.join(run_dir, "config.toml")
+    end = cv.config_value(config, "protocol", "end_stress") if os.path.isfile(config) else None
+    target = (f" of the config's {end * 1e-6:.4g} MPa"
+              if isinstance(end, (int, float)) and not isinstance(end, bool) else "")
+    why = "no summary.json" if not os.path.isfile(path) else f"summary.json status {status!r}"
+    warn(warnings, f"{path}: {why}: the run is unfinished (still running or stopped); its "
+                   f"figures are its {r['stages']} recorded stage(s), the last at "
+                   f"{r['p_end'] * 1e-6:.4g} MPa{target}")
+    return False
+
+
 def analyse_case(run_dir, label):
     warnings = []
     try:
@@ -240,6 +267,7 @@ def analyse_case(run_dir, label):
     except cv.RunDirError as exc:
         raise InputError(str(exc))
     case = dict(r)
+    case["completed"] = read_completed(run_dir, r, warnings)
     cl = r["compression_law_slope"]
     case.update(case=label, run=run_dir, kind=kind, shapes=shapes, clump_d=clump_d,
                 ncl_deviation=(abs(r["ncl_slope"] - cl) / abs(cl)
@@ -635,7 +663,8 @@ def case_row(c):
     cl = c["compression_law_slope"]
     unconverged = ", ".join(map(str, c["unconverged_stages"])) or "none"
     return (f"`{c['case']}`", c["kind"] + (" (D)" if c["clump_d"] else ""),
-            f"{c['particles_start']:,} → {c['particles_end']:,}", fmt(c["p_end"] * 1e-6),
+            f"{c['particles_start']:,} → {c['particles_end']:,}" +
+            ("" if c.get("completed", True) else " (unfinished)"), fmt(c["p_end"] * 1e-6),
             fixed(c["ncl_slope"], 3), fixed(cl, 3),
             check_cell(c["ncl_pass"], finite(c["ncl_slope"]),
                        f"off {c['ncl_deviation']:.1%}" if finite(c["ncl_deviation"]) else ""),
@@ -672,7 +701,12 @@ def markdown(cases, rows, summary, written, apollonian, warnings):
              "on (breaks > 1 % of the initial particles).", "",
              "Wall time of these cases together: " + wall_text(summary["wall_s_total"]) +
              " (the sum of each case's stage timers, over its resumes too; the thread count "
-             "and what else ran beside each are in its run, not here).", "",
+             "and what else ran beside each are in its run, not here)." +
+             ("" if not summary.get("unfinished_cases") else
+              " **Unfinished** (no completed summary.json: still running or stopped; their "
+              "rows and figures are the stages recorded so far, and the verdicts include "
+              "them): " + ", ".join(f"`{n}`" for n in summary["unfinished_cases"]) + "."),
+             "",
              "## The paper's statements beside crushdem's", "",
              md_table(["statement", "the paper", "crushdem (these runs)", "verdict"],
                       [(a, b, c, f"**{d}**") for a, b, c, d in rows], align="lllc"), "",
@@ -735,6 +769,7 @@ def main(argv=None):
     warnings = [f"`{c['case']}`: {w.replace(os.path.join(c['run'], ''), '')}"
                 for c in cases for w in c["warnings"]]
     summary["warnings"] = len(warnings)
+    summary["unfinished_cases"] = [c["case"] for c in cases if not c["completed"]]
     lines = [json_line_of(c, CASE_KEYS) for c in cases] + [json_line_of(summary, SUMMARY_KEYS)]
     if not args.json_only:
         os.makedirs(args.out, exist_ok=True)

@@ -268,6 +268,38 @@ class PaperReportTest(unittest.TestCase):
         for name in ("fig4_e_logp.png", "fig5_psd.png", "fig6_fractal.png", "fig7_e_vsm.png"):
             self.assertTrue(os.path.isfile(os.path.join(self.out, name)), name)
 
+    def test_an_unfinished_run_is_marked_in_the_table_and_warned(self):
+        done = os.path.join(self.dir, "spheres-800")
+        going = os.path.join(self.dir, "clumps-D-800")
+        make_run(done)
+        make_run(going, shapes=["shapes/D1.toml"])
+        os.remove(os.path.join(going, "summary.json"))  # still running: no summary yet
+        with open(os.path.join(going, "config.toml"), "a") as f:
+            f.write("\n[protocol]\nend_stress = 2.0e8\n")
+        code, out, err = run_main([done, going, "--out", self.out])
+        self.assertEqual(code, 0, err)
+        lines = json_lines(out)
+        self.assertEqual([r["completed"] for r in lines[:2]], [True, False])
+        self.assertEqual(lines[2]["unfinished_cases"], ["clumps-D-800"])
+        self.assertEqual(lines[2]["warnings"], 1)
+        with open(os.path.join(self.out, "paper_report.md")) as f:
+            md = f.read()
+        self.assertEqual(table_row(md, "clumps-D-800")[2], "800 → 204,800 (unfinished)")
+        self.assertEqual(table_row(md, "spheres-800")[2], "800 → 204,800")
+        self.assertIn("**Unfinished** (no completed summary.json", md)
+        self.assertIn(": `clumps-D-800`.", md)
+        warnings = md.split("## Warnings", 1)[1]
+        self.assertIn("- `clumps-D-800`: summary.json: no summary.json: the run is unfinished", warnings)
+        self.assertIn(f"its {STAGES} recorded stage(s), the last at 100 MPa of the config's "
+                      f"200 MPa", warnings)
+        # A summary of another status (a plain run's "failed") is unfinished too.
+        with open(os.path.join(going, "summary.json"), "w") as f:
+            json.dump({"status": "failed", "wall_s": 5.0}, f)
+        code, out, err = run_main([going, "--json-only"])
+        self.assertEqual(code, 0, err)
+        self.assertFalse(json_lines(out)[0]["completed"])
+        self.assertIn("summary.json status 'failed'", err)
+
     def test_missing_states_exits_2_naming_the_file(self):
         good = os.path.join(self.dir, "good")
         make_run(good)
