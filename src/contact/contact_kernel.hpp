@@ -137,12 +137,12 @@ void law_chunk(const Law& shared_law, std::size_t len, double (*__restrict in)[k
 // (its `slots` list each slot written, once); the caller adds those buffers in thread order.
 // No two threads write the same memory and the summation order is fixed.
 //
-// Two passes per thread over its static share of the candidates: pass 1 only
-// reads positions and appends the overlapping candidates (branch-free); pass 2
-// evaluates the law on those. A pair's spring is valid only if the pair was in
-// contact at the previous evaluation (its stamp), so a separation needs no write.
-// WithRest: pairs.rest_overlap holds an offset per pair (fragments being
-// released, docs/breakage.md): the overlap is r_i + r_j - |x_j - x_i| - rest.
+// Two passes per thread over each block of its static share of the candidates:
+// pass 1 only reads positions and appends the overlapping candidates
+// (branch-free); pass 2 evaluates the law on those. A pair's spring is valid only if the pair was
+// in contact at the previous evaluation (its stamp), so a separation needs no write. WithRest:
+// pairs.rest_overlap holds an offset per pair (fragments being released, docs/breakage.md): the
+// overlap is r_i + r_j - |x_j - x_i| - rest.
 template <class Law, bool WithRest>
 void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, double dt,
                  int threads) {
@@ -192,25 +192,33 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
     std::uint32_t* __restrict stamp = pairs.contact_stamp.data();
     const double* __restrict rest = WithRest ? pairs.rest_overlap.data() : nullptr;
 
+    // The candidates go through both passes a block at a time, so pass 2 finds
+    // in cache the spheres pass 1 has just read (the whole share at once left
+    // them evicted by the time pass 2 came to them).
+    constexpr std::int64_t block = 4096;
     std::vector<std::uint32_t>& active_list = pairs.active[static_cast<std::size_t>(t)];
-    if (active_list.size() < static_cast<std::size_t>(n_pairs) + 1) {
-      active_list.resize(static_cast<std::size_t>(n_pairs) + 1);
+    if (active_list.size() < static_cast<std::size_t>(block)) {
+      active_list.resize(static_cast<std::size_t>(block));
     }
     std::uint32_t* __restrict active = active_list.data();
-    std::size_t active_count = 0;
-    for (std::int64_t k = k_begin; k < k_end; ++k) {
-      const std::uint32_t a = pi[k];
-      const std::uint32_t b = pj[k];
-      const double dx = x[b] - x[a];
-      const double dy = y[b] - y[a];
-      const double dz = z[b] - z[a];
-      double rsum = rad[a] + rad[b];
-      if constexpr (WithRest) {
-        rsum = std::max(rsum - rest[k], 0.0);
+    // Pass 1 on candidates [k0, k1): the overlapping ones into `active`, their count returned.
+    auto overlapping = [&](std::int64_t k0, std::int64_t k1) {
+      std::size_t count = 0;
+      for (std::int64_t k = k0; k < k1; ++k) {
+        const std::uint32_t a = pi[k];
+        const std::uint32_t b = pj[k];
+        const double dx = x[b] - x[a];
+        const double dy = y[b] - y[a];
+        const double dz = z[b] - z[a];
+        double rsum = rad[a] + rad[b];
+        if constexpr (WithRest) {
+          rsum = std::max(rsum - rest[k], 0.0);
+        }
+        active[count] = static_cast<std::uint32_t>(k);
+        count += dx * dx + dy * dy + dz * dz < rsum * rsum ? 1 : 0;
       }
-      active[active_count] = static_cast<std::uint32_t>(k);
-      active_count += dx * dx + dy * dy + dz * dz < rsum * rsum ? 1 : 0;
-    }
+      return count;
+    };
     std::uint8_t* const touched = acc.touched.data();
     std::vector<std::uint32_t>& touched_slots = acc.slots;
     // Where a force on slot s goes: its own slots directly, later threads' into the buffer
@@ -246,58 +254,61 @@ void pair_forces(const Law& law, state::ParticleStore& p, PairContacts& pairs, d
       std::fill_n(in[16], chunk, 1.0);
     }
     auto evaluate = [&](auto buffered) {
-      for (std::size_t m0 = 0; m0 < active_count; m0 += chunk) {
-        const std::size_t len = std::min(chunk, active_count - m0);
-        for (std::size_t q = 0; q < len; ++q) {
-          const std::uint32_t k = active[m0 + q];
-          const std::uint32_t a = pi[k];
-          const std::uint32_t b = pj[k];
-          const double ra = rad[a];
-          const double rb = rad[b];
-          in[0][q] = x[b] - x[a];
-          in[1][q] = y[b] - y[a];
-          in[2][q] = z[b] - z[a];
-          in[3][q] = ra;
-          in[4][q] = rb;
-          in[5][q] = vx[a] - vx[b];
-          in[6][q] = vy[a] - vy[b];
-          in[7][q] = vz[a] - vz[b];
-          in[8][q] = ra * wx[a] + rb * wx[b];
-          in[9][q] = ra * wy[a] + rb * wy[b];
-          in[10][q] = ra * wz[a] + rb * wz[b];
-          in[11][q] = WithRest ? rest[k] : 0.0;
-          const bool fresh = stamp[k] != previous;
-          stamp[k] = current;
-          in[12][q] = fresh ? 0.0 : sx[k];
-          in[13][q] = fresh ? 0.0 : sy[k];
-          in[14][q] = fresh ? 0.0 : sz[k];
-          if (with_mass) {
-            in[15][q] = mass[a];
-            in[16][q] = mass[b];
+      for (std::int64_t k0 = k_begin; k0 < k_end; k0 += block) {
+        const std::size_t active_count = overlapping(k0, std::min(k0 + block, k_end));
+        for (std::size_t m0 = 0; m0 < active_count; m0 += chunk) {
+          const std::size_t len = std::min(chunk, active_count - m0);
+          for (std::size_t q = 0; q < len; ++q) {
+            const std::uint32_t k = active[m0 + q];
+            const std::uint32_t a = pi[k];
+            const std::uint32_t b = pj[k];
+            const double ra = rad[a];
+            const double rb = rad[b];
+            in[0][q] = x[b] - x[a];
+            in[1][q] = y[b] - y[a];
+            in[2][q] = z[b] - z[a];
+            in[3][q] = ra;
+            in[4][q] = rb;
+            in[5][q] = vx[a] - vx[b];
+            in[6][q] = vy[a] - vy[b];
+            in[7][q] = vz[a] - vz[b];
+            in[8][q] = ra * wx[a] + rb * wx[b];
+            in[9][q] = ra * wy[a] + rb * wy[b];
+            in[10][q] = ra * wz[a] + rb * wz[b];
+            in[11][q] = WithRest ? rest[k] : 0.0;
+            const bool fresh = stamp[k] != previous;
+            stamp[k] = current;
+            in[12][q] = fresh ? 0.0 : sx[k];
+            in[13][q] = fresh ? 0.0 : sy[k];
+            in[14][q] = fresh ? 0.0 : sz[k];
+            if (with_mass) {
+              in[15][q] = mass[a];
+              in[16][q] = mass[b];
+            }
           }
-        }
-        law_chunk<Law, WithRest>(law, len, in, cf, dt);
-        for (std::size_t q = 0; q < len; ++q) {
-          const std::uint32_t k = active[m0 + q];
-          const std::uint32_t a = pi[k];
-          const std::uint32_t b = pj[k];
-          sx[k] = in[12][q];
-          sy[k] = in[13][q];
-          sz[k] = in[14][q];
-          double* const* to_a = destination(a, buffered);
-          double* const* to_b = destination(b, buffered);
-          to_a[0][a] += cf[0][q];
-          to_a[1][a] += cf[1][q];
-          to_a[2][a] += cf[2][q];
-          to_a[3][a] += cf[3][q];
-          to_a[4][a] += cf[4][q];
-          to_a[5][a] += cf[5][q];
-          to_b[0][b] -= cf[0][q];
-          to_b[1][b] -= cf[1][q];
-          to_b[2][b] -= cf[2][q];
-          to_b[3][b] += cf[6][q];
-          to_b[4][b] += cf[7][q];
-          to_b[5][b] += cf[8][q];
+          law_chunk<Law, WithRest>(law, len, in, cf, dt);
+          for (std::size_t q = 0; q < len; ++q) {
+            const std::uint32_t k = active[m0 + q];
+            const std::uint32_t a = pi[k];
+            const std::uint32_t b = pj[k];
+            sx[k] = in[12][q];
+            sy[k] = in[13][q];
+            sz[k] = in[14][q];
+            double* const* to_a = destination(a, buffered);
+            double* const* to_b = destination(b, buffered);
+            to_a[0][a] += cf[0][q];
+            to_a[1][a] += cf[1][q];
+            to_a[2][a] += cf[2][q];
+            to_a[3][a] += cf[3][q];
+            to_a[4][a] += cf[4][q];
+            to_a[5][a] += cf[5][q];
+            to_b[0][b] -= cf[0][q];
+            to_b[1][b] -= cf[1][q];
+            to_b[2][b] -= cf[2][q];
+            to_b[3][b] += cf[6][q];
+            to_b[4][b] += cf[7][q];
+            to_b[5][b] += cf[8][q];
+          }
         }
       }
     };

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <random>
@@ -385,16 +386,16 @@ KernelResult pair_kernel_run(const crushdem::contact::ContactKernel& kernel, Par
 // must be those of every pair evaluated alone (a chunk of one), for both laws,
 // with and without the fragments' rest overlaps, on one and two threads, over a
 // list of several chunks and a remainder.
-TEST(PairKernel, ChunksGiveEachPairItsOwnForceAndSpring) {
-  using crushdem::contact::CandidatePair;
-  using crushdem::contact::PairContacts;
+// `count` spheres, 0.6-1.6 mm across, moving and spinning at random in a cube
+// (160 in 12 mm by default; the same number density for another count).
+ParticleStore kernel_test_spheres(int count = 160) {
   ParticleStore p;
   std::mt19937 rng(11);
-  std::uniform_real_distribution<double> position(0.0, 0.012);
+  std::uniform_real_distribution<double> position(0.0, 0.012 * std::cbrt(count / 160.0));
   std::uniform_real_distribution<double> size(0.6e-3, 1.6e-3);
   std::uniform_real_distribution<double> speed(-0.05, 0.05);
   std::uniform_real_distribution<double> spin(-40.0, 40.0);
-  for (int k = 0; k < 160; ++k) {
+  for (int k = 0; k < count; ++k) {
     p.add({.x = position(rng),
            .y = position(rng),
            .z = position(rng),
@@ -407,6 +408,13 @@ TEST(PairKernel, ChunksGiveEachPairItsOwnForceAndSpring) {
            .radius = size(rng),
            .density = 2650});
   }
+  return p;
+}
+
+TEST(PairKernel, ChunksGiveEachPairItsOwnForceAndSpring) {
+  using crushdem::contact::CandidatePair;
+  using crushdem::contact::PairContacts;
+  const ParticleStore p = kernel_test_spheres();
   std::vector<CandidatePair> candidates;  // every pair within 0.2 mm of touching
   std::size_t touching = 0;
   for (std::uint32_t i = 0; i < p.size(); ++i) {
@@ -480,6 +488,81 @@ TEST(PairKernel, ChunksGiveEachPairItsOwnForceAndSpring) {
                 << "sphere " << s << " component " << c;
           }
         }
+      }
+    }
+  }
+}
+
+// The kernel takes a thread's candidates through its two passes in blocks (4096
+// candidates). The touching pairs of 8,000 spheres (several blocks on each of two
+// threads), evaluated in one list, must give the forces and springs of the same
+// pairs evaluated in lists of fewer than 4096 (one block each) and added.
+TEST(PairKernel, BlocksOfCandidatesGiveTheForcesOfShortListsAdded) {
+  using crushdem::contact::CandidatePair;
+  using crushdem::contact::PairContacts;
+  const ParticleStore p = kernel_test_spheres(8000);
+  std::vector<CandidatePair> touching;  // sorted by (i, j), as the broad phase lists them
+  for (std::uint32_t i = 0; i < p.size(); ++i) {
+    for (std::uint32_t j = i + 1; j < p.size(); ++j) {
+      const double d = std::hypot(p.x[j] - p.x[i], p.y[j] - p.y[i], p.z[j] - p.z[i]);
+      if (d < p.radius[i] + p.radius[j]) {
+        touching.push_back({i, j});
+      }
+    }
+  }
+  constexpr std::size_t block = 4096;
+  ASSERT_GT(touching.size(), 3 * block);
+  crushdem::contact::ContactLawSettings linear;
+  linear.normal_stiffness = 2e5;
+  linear.normal_damping = 0.3;
+  linear.friction = 0.4;
+  const auto kernel = crushdem::contact::make_contact_kernel(linear);
+  // Reference: pieces of 1000 pairs, each its own list, their forces added.
+  KernelResult pieces;
+  for (auto& f : pieces.force) {
+    f.assign(p.size(), 0.0);
+  }
+  for (auto& s : pieces.spring) {
+    s.reserve(touching.size());
+  }
+  for (std::size_t k0 = 0; k0 < touching.size(); k0 += 1000) {
+    PairContacts piece;
+    piece.reset(
+        {touching.begin() + static_cast<std::ptrdiff_t>(k0),
+         touching.begin() + static_cast<std::ptrdiff_t>(std::min(k0 + 1000, touching.size()))},
+        p);
+    const KernelResult r = pair_kernel_run(*kernel, p, piece, 1);
+    for (int c = 0; c < 6; ++c) {
+      for (std::size_t s = 0; s < p.size(); ++s) {
+        pieces.force[c][s] += r.force[c][s];
+      }
+    }
+    for (int c = 0; c < 3; ++c) {
+      pieces.spring[c].insert(pieces.spring[c].end(), r.spring[c].begin(), r.spring[c].end());
+    }
+  }
+  double largest[2] = {0, 0};
+  for (int c = 0; c < 6; ++c) {
+    for (const double f : pieces.force[c]) {
+      largest[c / 3] = std::max(largest[c / 3], std::abs(f));
+    }
+  }
+  ASSERT_GT(largest[0], 0.0);
+  for (const int threads : {1, 2}) {
+    SCOPED_TRACE("threads " + std::to_string(threads));
+    PairContacts all;
+    all.reset(touching, p);
+    const KernelResult blocked = pair_kernel_run(*kernel, p, all, threads);
+    for (std::size_t s = 0; s < p.size(); ++s) {
+      for (int c = 0; c < 6; ++c) {
+        ASSERT_NEAR(blocked.force[c][s], pieces.force[c][s], 1e-12 * largest[c / 3])
+            << "sphere " << s << " component " << c;
+      }
+    }
+    for (std::size_t k = 0; k < touching.size(); ++k) {
+      ASSERT_TRUE(all.touching(k)) << "pair " << k;
+      for (int c = 0; c < 3; ++c) {  // a spring is the pair's alone: the same bits
+        ASSERT_EQ(blocked.spring[c][k], pieces.spring[c][k]) << "pair " << k << " component " << c;
       }
     }
   }
