@@ -252,7 +252,7 @@ def read_completed(run_dir, r, warnings):
     end = cv.config_value(config, "protocol", "end_stress") if os.path.isfile(config) else None
     target = (f" of the config's {end * 1e-6:.4g} MPa"
               if isinstance(end, (int, float)) and not isinstance(end, bool) else "")
-    why = "no summary.json" if not os.path.isfile(path) else f"summary.json status {status!r}"
+    why = "missing" if not os.path.isfile(path) else f"status {status!r}"
     warn(warnings, f"{path}: {why}: the run is unfinished (still running or stopped); its "
                    f"figures are its {r['stages']} recorded stage(s), the last at "
                    f"{r['p_end'] * 1e-6:.4g} MPa{target}")

@@ -289,7 +289,7 @@ class PaperReportTest(unittest.TestCase):
         self.assertIn("**Unfinished** (no completed summary.json", md)
         self.assertIn(": `clumps-D-800`.", md)
         warnings = md.split("## Warnings", 1)[1]
-        self.assertIn("- `clumps-D-800`: summary.json: no summary.json: the run is unfinished", warnings)
+        self.assertIn("- `clumps-D-800`: summary.json: missing: the run is unfinished", warnings)
         self.assertIn(f"its {STAGES} recorded stage(s), the last at 100 MPa of the config's "
                       f"200 MPa", warnings)
         # A summary of another status (a plain run's "failed") is unfinished too.
@@ -298,7 +298,7 @@ class PaperReportTest(unittest.TestCase):
         code, out, err = run_main([going, "--json-only"])
         self.assertEqual(code, 0, err)
         self.assertFalse(json_lines(out)[0]["completed"])
-        self.assertIn("summary.json status 'failed'", err)
+        self.assertIn("summary.json: status 'failed'", err)
 
     def test_missing_states_exits_2_naming_the_file(self):
         good = os.path.join(self.dir, "good")
