@@ -420,6 +420,14 @@ def statements(cases, apollonian):
 # ---------------------------------------------------------------- figures
 
 
+def legend_name(c, with_kind=False):
+    """A case's name in the figures' legends, "NAME (KIND)" with_kind: marked when its run
+    is unfinished."""
+    notes = ([c["kind"]] if with_kind else []) + ([] if c.get("completed", True) else
+                                                  ["unfinished"])
+    return c["case"] + (f" ({', '.join(notes)})" if notes else "")
+
+
 def figures(cases, contexts, out_dir, apollonian):
     """Writes the figures; returns their names."""
     import matplotlib
@@ -471,15 +479,15 @@ def figures(cases, contexts, out_dir, apollonian):
                 ok = (p > 0) & (e > 0)
                 p_all += list(p[ok] * 1e-6)
                 law = c["compression_law_slope"]
-                label = (f"{c['case']}: NCL slope {minus(c['ncl_slope'], 3)} "
+                label = (f"{legend_name(c)}: NCL slope {minus(c['ncl_slope'], 3)} "
                          f"(law {minus(law, 3)}, R² {minus(c['ncl_r2'], 3)})"
-                         if finite(c["ncl_slope"]) else f"{c['case']}: no NCL fit")
+                         if finite(c["ncl_slope"]) else f"{legend_name(c)}: no NCL fit")
                 ax.plot(p[ok] * 1e-6, e[ok], "-", marker=marker[c["case"]], ms=4.5, lw=1.1,
                         color=colour[c["case"]], label=label, zorder=3)
                 bad = x["unconverged"] & ok
                 if bad.any():
                     ax.plot(p[bad] * 1e-6, e[bad], "o", ms=11, mfc="none", mec="red", mew=1.2,
-                            zorder=4, label=f"{c['case']}: not in equilibrium")
+                            zorder=4, label=f"{legend_name(c)}: not in equilibrium")
                 ncl = x["ncl"]
                 if finite(c["ncl_slope"]) and ncl.any():
                     lx, ly = np.log10(p[ncl]), np.log10(e[ncl])
@@ -519,7 +527,7 @@ def figures(cases, contexts, out_dir, apollonian):
             st = x["states"]
             ax.step(xs, ys, where="post", color=colour[c["case"]], lw=1.6,
                     ls="-" if c["kind"] == "spheres" else "--",
-                    label=f"{c['case']} ({c['kind']}): stage {int(st['stage'][-1])}, p = "
+                    label=f"{legend_name(c, with_kind=True)}: stage {int(st['stage'][-1])}, p = "
                           f"{c['p_end'] * 1e-6:.3g} MPa, {c['particles_end']:,} particles")
         ax.set_xscale("log")
         ax.set_xlim(min(d_all) / 1.3, max(d_all) * 1.3)
@@ -541,11 +549,11 @@ def figures(cases, contexts, out_dir, apollonian):
             d, n = psd["diameter"] * d_scale, psd["number_larger"]
             keep = n > 0
             if finite(c["fractal_d"]):
-                label = (f"{c['case']} ({c['kind']}): D = {c['fractal_d']:.3f} over "
+                label = (f"{legend_name(c, with_kind=True)}: D = {c['fractal_d']:.3f} over "
                          f"{fixed(c['fractal_fit_decades'], 2)} decades "
                          f"(R² {fixed(c['fractal_r2'], 3)})")
             else:
-                label = f"{c['case']} ({c['kind']}): no fractal fit"
+                label = f"{legend_name(c, with_kind=True)}: no fractal fit"
             if keep.any():
                 ax.plot(d[keep], n[keep], marker[c["case"]], ms=4, color=colour[c["case"]],
                         mfc="none" if c["kind"] == "clump" else colour[c["case"]], label=label,
@@ -615,9 +623,9 @@ def figures(cases, contexts, out_dir, apollonian):
                     col, mk = colour[c["case"]], marker[c["case"]]
                     ax.plot(v[used], e[used], mk, color=col, ms=5, zorder=3)
                     ax.plot(v[other], e[other], mk, mfc="white", mec=col, ms=5, zorder=3)
-                    label = (f"{c['case']}: e = {slope:.3f} {symbol}, R² = {minus(r2, 3)} "
+                    label = (f"{legend_name(c)}: e = {slope:.3f} {symbol}, R² = {minus(r2, 3)} "
                              f"({c[f'{key}_points']} stages)" if finite(slope) else
-                             f"{c['case']}: no fit ({c[f'{key}_points']} stages after yield)")
+                             f"{legend_name(c)}: no fit ({c[f'{key}_points']} stages after yield)")
                     ax.plot([], [], mk + "-", color=col, label=label)
                     if finite(slope):
                         top = xmax * 1.08

@@ -292,6 +292,11 @@ class PaperReportTest(unittest.TestCase):
         self.assertIn("- `clumps-D-800`: summary.json: missing: the run is unfinished", warnings)
         self.assertIn(f"its {STAGES} recorded stage(s), the last at 100 MPa of the config's "
                       f"200 MPa", warnings)
+        # The figures' legends mark it too.
+        self.assertEqual(pr.legend_name(lines[1]), "clumps-D-800 (unfinished)")
+        self.assertEqual(pr.legend_name(lines[1], with_kind=True),
+                         "clumps-D-800 (clump, unfinished)")
+        self.assertEqual(pr.legend_name(lines[0], with_kind=True), "spheres-800 (spheres)")
         # A summary of another status (a plain run's "failed") is unfinished too.
         with open(os.path.join(going, "summary.json"), "w") as f:
             json.dump({"status": "failed", "wall_s": 5.0}, f)
