@@ -280,6 +280,12 @@ struct StageProgress {
   std::uint64_t steps = 0;  // of the stage so far (whole check intervals)
   double volume = 0;        // [m^3] V_T at the last check (0: none yet): the inertial number's
                             //       reference; the previous stage's last one at a stage start
+  // Wall-clock time, which checkpoints do not hold (they stay byte for byte the
+  // uninterrupted run's): the leg's seconds before this process took it up (a
+  // restart within the leg reads them from the checkpoint's .wall file), and at
+  // the last check, that plus this process's part.
+  double wall_before = 0;  // [s]
+  double wall_s = 0;       // [s]
 };
 
 class StageRunner {
@@ -331,6 +337,7 @@ class StageRunner {
     auto last_progress = start;
     const double dt = sim_.timestep();
     std::uint64_t& steps = progress.steps;
+    const std::uint64_t steps_before = steps;  // a restart's, for the rate of this process's part
     double& volume = progress.volume;
     StageState s;
     s.stage = stage;
@@ -383,20 +390,21 @@ class StageRunner {
         break;
       }
       if (at_check) {
+        progress.wall_s = progress.wall_before + seconds_since(start);
         at_check(progress);
       }
       if (log_ != nullptr && seconds_since(last_progress) > config_.output.progress_interval &&
           config_.output.progress_interval > 0) {
         last_progress = Clock::now();
-        *log_ << fmt::format("  {} target p {:.4g} MPa: axial {:.4g} radial {:.4g} MPa, V_T {:.5g} cm^3, "
-                             "I {:.2g}, {} steps, {:.3g} steps/s{}\n",
-                             label, target * 1e-6, c.axial_stress * 1e-6, c.radial_stress * 1e-6,
-                             c.volume * 1e6, s.inertial_number, steps,
-                             static_cast<double>(steps) / seconds_since(start),
-                             overlap_energy_ != nullptr
-                                 ? fmt::format(", {} particles ({} breaks so far)", body_count(sim_),
-                                               body_count(sim_) - t_.count)
-                                 : std::string());
+        *log_ << fmt::format(
+            "  {} target p {:.4g} MPa: axial {:.4g} radial {:.4g} MPa, V_T {:.5g} cm^3, "
+            "I {:.2g}, {} steps, {:.3g} steps/s{}\n",
+            label, target * 1e-6, c.axial_stress * 1e-6, c.radial_stress * 1e-6, c.volume * 1e6,
+            s.inertial_number, steps,
+            static_cast<double>(steps - steps_before) / seconds_since(start),
+            overlap_energy_ != nullptr ? fmt::format(", {} particles ({} breaks so far)",
+                                                     body_count(sim_), body_count(sim_) - t_.count)
+                                       : std::string());
         log_->flush();
       }
     }
@@ -404,7 +412,7 @@ class StageRunner {
       const auto d = diagnostics_->measure(sim_);
       s.unbalanced_force_ratio = d.unbalanced_force_ratio;
     }
-    finish(s, start, steps);
+    finish(s, start, progress);
     if (log_ != nullptr) {
       *log_ << fmt::format("{} p {:.4g} MPa: e = {:.4f}, axial {:.4g} radial {:.4g} MPa, Z = {:.2f}, "
                            "unbalanced {:.2g}, I {:.2g}, {} steps in {:.1f} s{}\n",
@@ -481,6 +489,7 @@ class StageRunner {
         break;
       }
       if (at_check) {
+        progress.wall_s = progress.wall_before + seconds_since(start);
         at_check(progress);
       }
       if (log_ != nullptr && seconds_since(last_progress) > config_.output.progress_interval &&
@@ -497,7 +506,7 @@ class StageRunner {
       const auto d = diagnostics_->measure(sim_);
       s.unbalanced_force_ratio = d.unbalanced_force_ratio;
     }
-    finish(s, start, steps);
+    finish(s, start, progress);
     s.phase = Phase::shear;
     return s;
   }
@@ -538,7 +547,8 @@ class StageRunner {
   }
 
   // The measured state at the end of a stage.
-  void finish(StageState& s, Clock::time_point start, std::uint64_t& steps) {
+  void finish(StageState& s, Clock::time_point start, StageProgress& progress) {
+    std::uint64_t& steps = progress.steps;
     if (sim_.broke_since_last_step()) {
       // The stage ended (max_steps, a shear increment) right after breaks:
       // one step, so that the forces and the membrane's loads are the
@@ -571,7 +581,7 @@ class StageRunner {
     s.particles = bodies_;
     s.coordination = 2.0 * static_cast<double>(sim_.contact_count()) / static_cast<double>(bodies_);
     s.steps = steps;
-    s.wall_s = seconds_since(start);
+    s.wall_s = progress.wall_before + seconds_since(start);
     s.time = sim_.time();
     s.kinetic_energy = sim_.kinetic_energy();
     s.elastic_energy = elastic_energy(sim_);
@@ -864,6 +874,55 @@ std::vector<CheckpointName> list_checkpoints(const fs::path& dir) {
   return found;
 }
 
+// The wall-clock times a restart within a leg needs, which checkpoints do not
+// hold: CHECKPOINT.wall beside a within-leg checkpoint, two lines
+// "leg_wall_s S" (the leg's seconds up to the checkpoint) and
+// "preparation_wall_s S" (the preparation's, added to stage 0's row).
+fs::path wall_file(const fs::path& checkpoint) { return checkpoint.string() + ".wall"; }
+
+void write_wall_file(const fs::path& checkpoint, double leg_wall_s, double preparation_wall_s) {
+  io::write_file_atomically(wall_file(checkpoint), [&](std::ostream& out) {
+    out << fmt::format("leg_wall_s {:.6f}\npreparation_wall_s {:.6f}\n", leg_wall_s,
+                       preparation_wall_s);
+  });
+}
+
+struct WallTimes {
+  double leg = 0;          // [s]
+  double preparation = 0;  // [s]
+};
+
+// A checkpoint's .wall file; zeros when there is none (a checkpoint written
+// before crushdem wrote them: the leg's wall time then counts from the restart).
+WallTimes read_wall_file(const fs::path& checkpoint) {
+  WallTimes w;
+  const fs::path file = wall_file(checkpoint);
+  std::ifstream in(file);
+  if (!in) {
+    return w;
+  }
+  const std::string remedy =
+      " (delete the file to resume with the leg's wall time from the restart)";
+  std::string key;
+  std::string value;
+  while (in >> key) {
+    in >> value;
+    double* const target = key == "leg_wall_s"           ? &w.leg
+                           : key == "preparation_wall_s" ? &w.preparation
+                                                         : nullptr;
+    if (target == nullptr) {
+      throw InputError(file.string(), key, value, "leg_wall_s or preparation_wall_s" + remedy);
+    }
+    double v = 0;
+    const auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), v);
+    if (ec != std::errc{} || end != value.data() + value.size() || !std::isfinite(v) || v < 0) {
+      throw InputError(file.string(), key, value, "a number of seconds >= 0" + remedy);
+    }
+    *target = v;
+  }
+  return w;
+}
+
 // The wall times of the stages before a restart are not in the checkpoint:
 // they come from the states.csv of the checkpoint's run directory, row by row
 // while its rows are the checkpoint's stages (all other columns equal).
@@ -1071,6 +1130,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
   std::optional<engine::Simulation> sim;
   DriverState state;
   std::uint32_t checkpoint_threads = 0;
+  double restored_preparation_wall_s = 0;  // [s] a restart within stage 0's
   if (restart.empty()) {
     Sample sample = make_sample(config, templates);
     sim.emplace(settings, std::move(sample.particles), std::move(sample.clumps), source);
@@ -1083,6 +1143,11 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     checkpoint_threads = restored.checkpoint_threads;
     recover_wall_times(state.records,
                        fs::absolute(restart).parent_path().parent_path() / "states.csv");
+    if (state.within.steps > 0) {  // within a leg: its wall time so far, from the .wall file
+      const WallTimes w = read_wall_file(restart);
+      state.within.wall_before = w.leg;
+      restored_preparation_wall_s = w.preparation;
+    }
   }
 
   // ---- The run directory.
@@ -1247,7 +1312,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
   // friction restored), then the stages; from where a checkpoint left off.
   // SIGINT / SIGTERM: a checkpoint at the next equilibrium check, then a stop.
   const StopHandlers stop_handlers;
-  double preparation_wall_s = 0;
+  double preparation_wall_s = restored_preparation_wall_s;
   try {
     while (state.leg < legs) {
       const std::size_t leg = state.leg;
@@ -1255,7 +1320,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       if (config.breakage && stage >= 1) {
         runner.enable_crushing(&state.overlap_energy);
       }
-      auto at_check = [&](const StageProgress&) {
+      auto at_check = [&](const StageProgress& progress) {
         const std::uint64_t s = sim->step_count();
         // A checkpoint within the leg, at this check (a restart point).
         const fs::path file =
@@ -1263,6 +1328,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
         if (const int signal = stop_requested(); signal != 0) {
           // A clean stop (SIGINT, SIGTERM).
           write_checkpoint(file);
+          write_wall_file(file, progress.wall_s, preparation_wall_s);
           clear_stop_request();
           throw StopRequested(signal, fmt::format("stopped by {} at step {} (stage {}); checkpoint "
                                                   "{} (--resume continues from it)",
@@ -1273,6 +1339,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
           return;
         }
         write_checkpoint(file);
+        write_wall_file(file, progress.wall_s, preparation_wall_s);
         const int keep = config.output.keep_checkpoints;
         std::vector<fs::path> within;
         for (const auto& c : list_checkpoints(dir / "checkpoints")) {
@@ -1283,6 +1350,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
         for (std::size_t k = 0; keep > 0 && k + static_cast<std::size_t>(keep) < within.size();
              ++k) {
           fs::remove(within[k]);
+          fs::remove(wall_file(within[k]));
         }
       };
       const Phase phase = leg == 0 ? Phase::isotropic : protocol.phase_of(stage);

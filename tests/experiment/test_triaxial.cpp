@@ -244,7 +244,8 @@ TEST(Triaxial, RestartsFromCheckpointsContinueIdentically) {
   }
   std::vector<fs::path> within;  // checkpoints within a stage: stage-NNN-step-SSSSSSSSSSSS.ckpt
   for (const auto& entry : fs::directory_iterator(checkpoints)) {
-    if (entry.path().filename().string().find("-step-") != std::string::npos) {
+    if (entry.path().filename().string().find("-step-") != std::string::npos &&
+        entry.path().extension() == ".ckpt") {  // not their .wall files
       within.push_back(entry.path());
     }
   }
@@ -296,8 +297,41 @@ TEST(Triaxial, RestartsFromCheckpointsContinueIdentically) {
   const auto rows = states_without_wall_time(dir / "whole/out/states.csv");
   const std::string final_checkpoint = read_text(checkpoints / "stage-002.ckpt");
   fs::remove(checkpoints / "stage-002.ckpt");
+  // Each within-leg checkpoint has its leg's wall time so far beside it (checkpoints
+  // hold none); the resumed stage's row adds it to the time after the restart.
+  const fs::path newest = within.back();
+  ASSERT_EQ(newest.filename().string().rfind("stage-002-step-", 0), 0U) << newest;
+  for (const auto& w : within) {
+    EXPECT_TRUE(fs::exists(w.string() + ".wall")) << w;
+  }
+  EXPECT_EQ(read_text(newest.string() + ".wall").rfind("leg_wall_s ", 0), 0U);
+  const States whole_states = read_states(dir / "whole/out/states.csv");
+  const double stage_2_wall = whole_states.at(2, "wall_s");
+  crushdem::test::write_text(newest.string() + ".wall",
+                             "leg_wall_s 1000.5\npreparation_wall_s 7\n");
   const auto c = run(dir / "whole", text, {}, true);
   EXPECT_EQ(c.state_hash, whole.state_hash);
+  {
+    const States resumed = read_states(dir / "whole/out/states.csv");
+    EXPECT_GE(resumed.at(2, "wall_s"), 1000.5);
+    EXPECT_LT(resumed.at(2, "wall_s"), 1000.5 + stage_2_wall + 60);
+    EXPECT_EQ(resumed.at(1, "wall_s"),
+              whole_states.at(1, "wall_s"));  // recovered rows as they were
+  }
+  // A .wall file that is not one: refused, naming the file, the key and the value.
+  fs::create_directories(dir / "bad_wall");
+  for (const char* bad : {"leg_wall_s -3\n", "leg_wall_s soon\n", "wall 5\n"}) {
+    crushdem::test::write_text(newest.string() + ".wall", bad);
+    try {
+      run(dir / "bad_wall", text, newest);
+      ADD_FAILURE() << "no error for " << bad;
+    } catch (const crushdem::InputError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(newest.filename().string() + ".wall"), std::string::npos) << what;
+      EXPECT_NE(what.find("delete the file"), std::string::npos) << what;
+    }
+    EXPECT_FALSE(fs::exists(dir / "bad_wall/out")) << bad;  // refused before any file
+  }
   EXPECT_TRUE(read_text(checkpoints / "stage-002.ckpt") == final_checkpoint);
   EXPECT_EQ(states_without_wall_time(dir / "whole/out/states.csv"), rows);
   std::istringstream in(states);
