@@ -33,6 +33,9 @@ if(EXISTS /usr/bin/python3)
            COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/test_paper_report.py)
 endif()
 
+# The study script's case runner (scripts/lib/study-lanes.sh), with a stand-in for crushdem.
+add_test(NAME scripts.study_lanes COMMAND bash ${PROJECT_SOURCE_DIR}/tests/scripts/test_study_lanes.sh)
+
 # The hot loops' vectorisation (GCC, optimised builds): the speed figures of
 # docs/benchmarks.md rest on it, and a change to a law or to the integration can
 # make GCC fall back to scalar code without a warning (docs/physics.md).
