@@ -1320,24 +1320,9 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       if (config.breakage && stage >= 1) {
         runner.enable_crushing(&state.overlap_energy);
       }
-      auto at_check = [&](const StageProgress& progress) {
-        const std::uint64_t s = sim->step_count();
-        // A checkpoint within the leg, at this check (a restart point).
-        const fs::path file =
-            dir / "checkpoints" / fmt::format("stage-{:03d}-step-{:012d}.ckpt", stage, s);
-        if (const int signal = stop_requested(); signal != 0) {
-          // A clean stop (SIGINT, SIGTERM).
-          write_checkpoint(file);
-          write_wall_file(file, progress.wall_s, preparation_wall_s);
-          clear_stop_request();
-          throw StopRequested(signal, fmt::format("stopped by {} at step {} (stage {}); checkpoint "
-                                                  "{} (--resume continues from it)",
-                                                  signal_name(signal), s, stage, file.string()));
-        }
-        if (checkpoint_every == 0 ||
-            s / checkpoint_every == (s - t.check_interval) / checkpoint_every) {
-          return;
-        }
+      // A checkpoint within the leg, its .wall file, and the older ones beyond
+      // the newest keep_checkpoints pruned.
+      auto checkpoint_within = [&](const fs::path& file, const StageProgress& progress) {
         write_checkpoint(file);
         write_wall_file(file, progress.wall_s, preparation_wall_s);
         const int keep = config.output.keep_checkpoints;
@@ -1352,6 +1337,25 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
           fs::remove(within[k]);
           fs::remove(wall_file(within[k]));
         }
+      };
+      auto at_check = [&](const StageProgress& progress) {
+        const std::uint64_t s = sim->step_count();
+        // A checkpoint within the leg, at this check (a restart point).
+        const fs::path file =
+            dir / "checkpoints" / fmt::format("stage-{:03d}-step-{:012d}.ckpt", stage, s);
+        if (const int signal = stop_requested(); signal != 0) {
+          // A clean stop (SIGINT, SIGTERM).
+          checkpoint_within(file, progress);
+          clear_stop_request();
+          throw StopRequested(signal, fmt::format("stopped by {} at step {} (stage {}); checkpoint "
+                                                  "{} (--resume continues from it)",
+                                                  signal_name(signal), s, stage, file.string()));
+        }
+        if (checkpoint_every == 0 ||
+            s / checkpoint_every == (s - t.check_interval) / checkpoint_every) {
+          return;
+        }
+        checkpoint_within(file, progress);
       };
       const Phase phase = leg == 0 ? Phase::isotropic : protocol.phase_of(stage);
       // The radial target of leg `l`: the membrane's correction is carried from one to the next.

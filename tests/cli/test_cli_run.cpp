@@ -359,18 +359,26 @@ TEST(CliRun, SigtermStopsATriaxialRunAtACheckpoint) {
              "[sample]\ncount = 110\nd = 0.002\npreparation_friction = 0.1\n"
              "[protocol]\nstresses = [1e5, 2e5, 3e5, 4e5, 5e5]\n"
              "[equilibrium]\ncheck_interval = 500\nmax_steps = 50000\n"
-             "[output]\ndirectory = \"out\"\nprogress_interval = 0\n");
+             "[output]\ndirectory = \"out\"\nprogress_interval = 0\n"
+             "checkpoint_interval = 1e-6\nkeep_checkpoints = 1\n");
   const auto r = run_crushdem("run " + (dir / "cell.toml").string() +
                               " --quiet 2>&1 & pid=$!; sleep 1; kill -TERM $pid; wait $pid");
   EXPECT_EQ(r.exit_code, 128 + 15) << r.output;
   EXPECT_NE(r.output.find("stopped by SIGTERM"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("--resume"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(dir / "out/summary.json"));
-  bool within = false;
+  // A checkpoint at every check (interval 1 us), the newest one kept: after the
+  // stop, the stop's checkpoint alone, with its .wall file (the stop prunes too).
+  std::vector<std::string> within;
   for (const auto& e : fs::directory_iterator(dir / "out/checkpoints")) {
-    within = within || e.path().filename().string().find("-step-") != std::string::npos;
+    if (e.path().filename().string().find("-step-") != std::string::npos) {
+      within.push_back(e.path().filename().string());
+    }
   }
-  EXPECT_TRUE(within) << "no checkpoint within the stage";
+  std::sort(within.begin(), within.end());
+  ASSERT_EQ(within.size(), 2U) << "the stop's checkpoint and its .wall file";
+  EXPECT_EQ(within[1], within[0] + ".wall");
+  EXPECT_NE(r.output.find(within[0]), std::string::npos) << r.output;
 }
 
 }  // namespace
