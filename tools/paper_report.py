@@ -493,11 +493,12 @@ def figures(cases, contexts, out_dir, apollonian):
                     lx, ly = np.log10(p[ncl]), np.log10(e[ncl])
                     xs = np.linspace(lx.min(), lx.max(), 40)
                     ax.plot(10 ** xs * 1e-6, 10 ** (ly.mean() + c["ncl_slope"] * (xs - lx.mean())),
-                            "--", color="black", lw=1.3, zorder=5)
+                            "--", color=colour[c["case"]], lw=1.6, alpha=0.9, zorder=5)
                     fitted = True
             if fitted:
-                ax.plot([], [], "--", color="black", lw=1.3,
-                        label="NCL fits (over the fitted stages, p ≥ 2 p_y)")
+                ax.plot([], [], "--", color="0.3", lw=1.6,
+                        label="NCL fits, dashed in each case's colour (over the fitted stages, "
+                              "p ≥ 2 p_y)")
             ax.set_xscale("log")
             if p_all:
                 lo, hi = min(p_all), max(p_all)
