@@ -341,10 +341,9 @@ def read_weibull_modulus(path, warnings):
     return float(m)
 
 
-def read_summary_wall(path):
-    """summary.json's wall_s, or None when the file or the key is absent, or when the run
-    was restarted ("restarted_from"): its wall_s is then the last continuation's only, and
-    states.csv's per-stage wall_s (carried over by the restart) give the whole run's."""
+def read_summary(path):
+    """summary.json as a dict, or None when the file is absent (a run still going or stopped)
+    or holds no JSON object; RunDirError when it is not valid JSON."""
     if not os.path.isfile(path):
         return None
     try:
@@ -352,9 +351,16 @@ def read_summary_wall(path):
             summary = json.load(f)
     except (ValueError, UnicodeDecodeError) as exc:
         raise RunDirError(f"{path}: not valid JSON ({exc})")
-    if isinstance(summary, dict) and summary.get("restarted_from"):
+    return summary if isinstance(summary, dict) else None
+
+
+def summary_wall(summary):
+    """A summary's wall_s, or None when there is no summary or key, or when the run was
+    restarted ("restarted_from"): its wall_s is then the last continuation's only, and
+    states.csv's per-stage wall_s (carried over by the restart) give the whole run's."""
+    if summary is None or summary.get("restarted_from"):
         return None
-    wall = summary.get("wall_s") if isinstance(summary, dict) else None
+    wall = summary.get("wall_s")
     if isinstance(wall, bool) or not isinstance(wall, (int, float)) or not math.isfinite(wall):
         return None
     return float(wall)
@@ -549,8 +555,11 @@ def analyse(run_dir):
     r["d_min_end"] = float(states["d_min"][last])
     r["d_max_end"] = float(last_psd["diameter"].max())
     r["size_span"] = r["d_max_end"] / r["d_min_end"] if r["d_min_end"] > 0 else math.nan
-    wall = read_summary_wall(os.path.join(run_dir, "summary.json"))
+    summary = read_summary(os.path.join(run_dir, "summary.json"))
+    wall = summary_wall(summary)
     r["wall_s"] = wall if wall is not None else float(states["wall_s"].sum())
+    # The run's status by its summary ("completed"), None without one.
+    r["summary_status"] = summary.get("status") if summary is not None else None
     r["stages"] = len(stage)
     r["p_start"], r["p_end"] = float(p[0]), float(p[last])
     r["e_start"], r["e_end"] = float(e[0]), float(e[last])

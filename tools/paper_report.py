@@ -88,7 +88,6 @@ missing or malformed input (the message names the path and what is missing); 1 a
 (a traceback is printed).
 """
 import argparse
-import json
 import math
 import os
 import re
@@ -235,24 +234,17 @@ def read_apollonian(folder):
 
 
 def read_completed(run_dir, r, warnings):
-    """True when RUN_DIR/summary.json says the run completed; else a warning naming the last
-    recorded stage (an unfinished run, still going or stopped: its figures are so far)."""
-    path = os.path.join(run_dir, "summary.json")
-    status = None
-    if os.path.isfile(path):
-        try:
-            with open(path) as f:
-                summary = json.load(f)
-            status = summary.get("status") if isinstance(summary, dict) else None
-        except (OSError, ValueError):
-            status = "unreadable"
-    if status == "completed":
+    """True when the run's summary.json says it completed (r["summary_status"], read by
+    crushing_validation.analyse); else a warning naming the last recorded stage (an
+    unfinished run, still going or stopped: its figures are so far)."""
+    if r["summary_status"] == "completed":
         return True
+    path = os.path.join(run_dir, "summary.json")
     config = os.path.join(run_dir, "config.toml")
     end = cv.config_value(config, "protocol", "end_stress") if os.path.isfile(config) else None
     target = (f" of the config's {end * 1e-6:.4g} MPa"
               if isinstance(end, (int, float)) and not isinstance(end, bool) else "")
-    why = "missing" if not os.path.isfile(path) else f"status {status!r}"
+    why = "missing" if not os.path.isfile(path) else f"status {r['summary_status']!r}"
     warn(warnings, f"{path}: {why}: the run is unfinished (still running or stopped); its "
                    f"figures are its {r['stages']} recorded stage(s), the last at "
                    f"{r['p_end'] * 1e-6:.4g} MPa{target}")
