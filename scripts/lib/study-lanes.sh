@@ -17,11 +17,13 @@ study_run_cases() {
   local out=$1 bin=$2 jobs=$3
   shift 3
   local cases=("$@") cmd=() c lane1=() lane2=() t1 t2 pid1 pid2 status other other_pid other_t
+  # A case is done when its run directory has a summary.json.
+  case_done() { [[ -f $out/$1/summary.json ]]; }
   # One case's command in `cmd` (resumed if it has checkpoints); returns 1 if the
-  # case is done already (its run directory has a summary.json).
+  # case is done already.
   case_command() {
     local c=$1 dir="$out/$1"
-    [[ -f $dir/summary.json ]] && return 1
+    case_done "$c" && return 1
     local start=--force
     if [[ -d $dir/checkpoints ]] && compgen -G "$dir/checkpoints/*.ckpt" >/dev/null; then
       start=--resume
@@ -52,7 +54,7 @@ study_run_cases() {
     # How many of a lane's cases are still to run.
     todo() {
       local c n=0
-      for c in "$@"; do [[ -f $out/$c/summary.json ]] || n=$((n + 1)); done
+      for c in "$@"; do case_done "$c" || n=$((n + 1)); done
       echo "$n"
     }
     # One lane: its cases in turn. A lane starts on one thread, or on two when the
