@@ -16,6 +16,7 @@
 #include <ostream>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <tuple>
 #include <utility>
 #include <vector>
@@ -595,6 +596,9 @@ class StageRunner {
   std::vector<std::pair<std::uint64_t, BreakRecord>> take_break_log() {
     return std::exchange(break_log_, {});
   }
+  [[nodiscard]] const std::vector<std::pair<std::uint64_t, BreakRecord>>& break_log() const {
+    return break_log_;
+  }
 
  private:
   // Runs `steps` steps, checking for breaks at every multiple of the
@@ -887,6 +891,71 @@ void write_wall_file(const fs::path& checkpoint, double leg_wall_s, double prepa
   });
 }
 
+// breaks/stage-NNN.csv: its header and one row per break (docs/breakage.md).
+constexpr std::string_view break_header =
+    "step,id,kind,splits,d_e,q,stress_ratio,contacts,pair_contacts,max_force,"
+    "max_force_ratio,largest_neighbour,releasing,parent\n";
+constexpr std::size_t break_fields = 14;
+
+std::string break_row(std::uint64_t step, const BreakRecord& r) {
+  const std::string parent =
+      r.parent == BreakRecord::no_parent ? std::string("-1") : std::to_string(r.parent);
+  return fmt::format("{},{},{},{},{:.9e},{:.9e},{:.6f},{},{},{:.9e},{:.6f},{:.6f},{},{}\n", step,
+                     r.id, r.clump ? "clump" : "sphere", r.splits, r.diameter, r.q, r.stress_ratio,
+                     r.contacts, r.pair_contacts, r.max_force, r.max_force_ratio,
+                     r.largest_neighbour, r.releasing ? 1 : 0, parent);
+}
+
+// The leg's breaks up to a within-leg checkpoint, which checkpoints do not
+// hold either: CHECKPOINT.breaks, breaks/stage-NNN.csv's header and rows so
+// far, so that a stage resumed from within lists every break of the stage.
+fs::path breaks_file(const fs::path& checkpoint) { return checkpoint.string() + ".breaks"; }
+
+void write_breaks_file(const fs::path& checkpoint, const std::string& rows) {
+  io::write_file_atomically(breaks_file(checkpoint),
+                            [&](std::ostream& out) { out << break_header << rows; });
+}
+
+// A checkpoint's .breaks file, its rows (no header); empty when there is none
+// (a checkpoint written before crushdem wrote them: the stage's file then
+// lists the breaks after the restart only). Every row must have the
+// header's 14 fields and a step no later than the checkpoint's.
+std::string read_breaks_file(const fs::path& checkpoint, std::uint64_t checkpoint_step) {
+  const fs::path file = breaks_file(checkpoint);
+  std::ifstream in(file);
+  if (!in) {
+    return {};
+  }
+  const std::string remedy =
+      " (delete the file to resume with the stage's breaks listed from the restart only)";
+  std::string line;
+  const std::string header(break_header.substr(0, break_header.size() - 1));
+  if (!std::getline(in, line) || line != header) {
+    throw InputError(file.string(), "header", line, "'" + header + "'" + remedy);
+  }
+  std::string rows;
+  for (std::size_t n = 2; std::getline(in, line); ++n) {
+    const std::string key = fmt::format("line {}", n);
+    if (static_cast<std::size_t>(std::count(line.begin(), line.end(), ',')) + 1 != break_fields) {
+      throw InputError(file.string(), key, line,
+                       fmt::format("a row of {} comma-separated fields", break_fields) + remedy);
+    }
+    std::uint64_t step = 0;
+    const char* const first = line.data();
+    const char* const comma = first + line.find(',');
+    const auto [end, ec] = std::from_chars(first, comma, step);
+    if (ec != std::errc{} || end != comma || step > checkpoint_step) {
+      throw InputError(file.string(), key, line,
+                       fmt::format("a row whose step is a whole number <= the checkpoint's step {}",
+                                   checkpoint_step) +
+                           remedy);
+    }
+    rows += line;
+    rows += '\n';
+  }
+  return rows;
+}
+
 struct WallTimes {
   double leg = 0;          // [s]
   double preparation = 0;  // [s]
@@ -1131,6 +1200,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
   DriverState state;
   std::uint32_t checkpoint_threads = 0;
   double restored_preparation_wall_s = 0;  // [s] a restart within stage 0's
+  std::string restored_breaks;  // breaks/stage-NNN.csv's rows before a restart within the stage
   if (restart.empty()) {
     Sample sample = make_sample(config, templates);
     sim.emplace(settings, std::move(sample.particles), std::move(sample.clumps), source);
@@ -1147,6 +1217,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       const WallTimes w = read_wall_file(restart);
       state.within.wall_before = w.leg;
       restored_preparation_wall_s = w.preparation;
+      restored_breaks = read_breaks_file(restart, sim->step_count());
     }
   }
 
@@ -1258,22 +1329,16 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     });
     if (config.breakage) {
       // Every break of the stage (docs/breakage.md, "What each break records"); a stage
-      // resumed from a checkpoint within it lists the breaks after that checkpoint only.
+      // resumed from a checkpoint within it starts with the rows of its .breaks file.
       const auto broke = runner.take_break_log();
-      io::write_file_atomically(
-          dir / "breaks" / fmt::format("stage-{:03d}.csv", s.stage), [&](std::ostream& out) {
-            out << "step,id,kind,splits,d_e,q,stress_ratio,contacts,pair_contacts,max_force,"
-                   "max_force_ratio,largest_neighbour,releasing,parent\n";
-            for (const auto& [step, r] : broke) {
-              const std::string parent =
-                  r.parent == BreakRecord::no_parent ? std::string("-1") : std::to_string(r.parent);
-              out << fmt::format(
-                  "{},{},{},{},{:.9e},{:.9e},{:.6f},{},{},{:.9e},{:.6f},{:.6f},{},{}\n", step, r.id,
-                  r.clump ? "clump" : "sphere", r.splits, r.diameter, r.q, r.stress_ratio,
-                  r.contacts, r.pair_contacts, r.max_force, r.max_force_ratio, r.largest_neighbour,
-                  r.releasing ? 1 : 0, parent);
-            }
-          });
+      io::write_file_atomically(dir / "breaks" / fmt::format("stage-{:03d}.csv", s.stage),
+                                [&](std::ostream& out) {
+                                  out << break_header << restored_breaks;
+                                  for (const auto& [step, r] : broke) {
+                                    out << break_row(step, r);
+                                  }
+                                });
+      restored_breaks.clear();
     }
     states += states_row(s);
     io::write_file_atomically(dir / "states.csv", [&](std::ostream& out) { out << states; });
@@ -1325,6 +1390,13 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       auto checkpoint_within = [&](const fs::path& file, const StageProgress& progress) {
         write_checkpoint(file);
         write_wall_file(file, progress.wall_s, preparation_wall_s);
+        if (config.breakage) {
+          std::string rows = restored_breaks;
+          for (const auto& [step, r] : runner.break_log()) {
+            rows += break_row(step, r);
+          }
+          write_breaks_file(file, rows);
+        }
         const int keep = config.output.keep_checkpoints;
         std::vector<fs::path> within;
         for (const auto& c : list_checkpoints(dir / "checkpoints")) {
@@ -1336,6 +1408,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
              ++k) {
           fs::remove(within[k]);
           fs::remove(wall_file(within[k]));
+          fs::remove(breaks_file(within[k]));
         }
       };
       auto at_check = [&](const StageProgress& progress) {

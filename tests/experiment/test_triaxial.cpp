@@ -462,7 +462,9 @@ TEST(Triaxial, TheCrushingSkinIsATwentiethOfTheSmallestMember) {
 
 TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
   const fs::path dir = fresh("crushing");
-  const std::string text = crushing_config();
+  std::string text = crushing_config();
+  // Checkpoints within the stages too, all kept (a restart from within stage 2 below).
+  text.insert(text.find("[breakage]"), "checkpoint_interval = 1e-3\nkeep_checkpoints = 0\n");
   fs::create_directories(dir / "whole");
   const auto whole = run(dir / "whole", text);
   const States s = read_states(dir / "whole/out/states.csv");
@@ -578,6 +580,47 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
   expect_same_run(dir / "whole/out", dir / "from_stage_1/out");
   EXPECT_EQ(crushdem::test::read_text(dir / "whole/out/breaks/stage-002.csv"),
             crushdem::test::read_text(dir / "from_stage_1/out/breaks/stage-002.csv"));
+
+  // From within stage 2 (its newest checkpoint): the checkpoint's .breaks file
+  // holds the stage's breaks so far, so the resumed stage lists every break of
+  // the stage, as the uninterrupted run does.
+  fs::path newest;
+  for (const auto& entry : fs::directory_iterator(dir / "whole/out/checkpoints")) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind("stage-002-step-", 0) == 0 && entry.path().extension() == ".ckpt" &&
+        name > newest.filename().string()) {
+      newest = entry.path();
+    }
+  }
+  ASSERT_FALSE(newest.empty()) << "no checkpoint within stage 2";
+  const std::string before = crushdem::test::read_text(newest.string() + ".breaks");
+  const std::string all = crushdem::test::read_text(dir / "whole/out/breaks/stage-002.csv");
+  const auto rows_of = [](const std::string& t) { return std::count(t.begin(), t.end(), '\n'); };
+  EXPECT_GT(rows_of(before), 1) << "no break in stage 2 before " << newest;
+  EXPECT_EQ(all.rfind(before, 0), 0U) << "the .breaks file is not the start of the stage's file";
+  fs::create_directories(dir / "from_within_2");
+  const auto w = run(dir / "from_within_2", text, newest);
+  EXPECT_EQ(w.state_hash, whole.state_hash);
+  EXPECT_EQ(crushdem::test::read_text(dir / "from_within_2/out/breaks/stage-002.csv"), all);
+  // A .breaks file that is not one: refused before any file is written,
+  // naming the file, the line and what is allowed.
+  const std::string row = before.substr(before.find('\n') + 1);
+  const std::string header = before.substr(0, before.find('\n') + 1);
+  for (const std::string& bad : {std::string("step,id\n") + row, header + "1,2,3\n",
+                                 header + "99999999," + row.substr(row.find(',') + 1),
+                                 header + "-4," + row.substr(row.find(',') + 1)}) {
+    crushdem::test::write_text(newest.string() + ".breaks", bad);
+    fs::create_directories(dir / "bad_breaks");
+    try {
+      run(dir / "bad_breaks", text, newest);
+      ADD_FAILURE() << "no error for " << bad;
+    } catch (const crushdem::InputError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(newest.filename().string() + ".breaks"), std::string::npos) << what;
+      EXPECT_NE(what.find("delete the file"), std::string::npos) << what;
+    }
+    EXPECT_FALSE(fs::exists(dir / "bad_breaks/out")) << bad;
+  }
 }
 
 TEST(Triaxial, SpatiallySortedCrushingRunRestartsIdentically) {
