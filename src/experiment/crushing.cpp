@@ -93,6 +93,7 @@ CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSetti
   for (std::uint32_t c = 0; c < cl.size(); ++c) {
     consider(strength_id_of_clump(cl.id[c]), c, true, cl.diameter[c]);
   }
+  out.overstressed = broken.size();
   if (broken.empty()) {
     return out;
   }

@@ -377,11 +377,12 @@ class StageRunner {
           const CrushCheck check = crush();
           done = check.breaks == 0;
           if (log_ != nullptr && check.breaks > 0) {
-            *log_ << fmt::format("  {} in equilibrium after {} steps: {} of {} checked bodies broke "
-                                 "(largest q / strength {:.3g}); {} particles, on to the next "
-                                 "equilibrium\n",
-                                 label, steps, check.breaks, check.checked, check.max_stress_ratio,
-                                 body_count(sim_));
+            *log_ << fmt::format(
+                "  {} in equilibrium after {} steps: {} of {} checked bodies broke "
+                "({} at or over their strength, largest q / strength {:.3g}); {} "
+                "particles, on to the next equilibrium\n",
+                label, steps, check.breaks, check.checked, check.overstressed,
+                check.max_stress_ratio, body_count(sim_));
             log_->flush();
           }
         }

@@ -109,7 +109,9 @@ TEST(Crushing, BreaksExactlyWhenTheClosedFormStressReachesTheStrength) {
   Simulation again = squeezed_sphere();
   auto c = settings_for(again, 0.5);
   c.min_contacts = 3;
-  EXPECT_EQ(crushdem::experiment::check_crushing(again, c).checked, 0u);
+  const auto none = crushdem::experiment::check_crushing(again, c);
+  EXPECT_EQ(none.checked, 0u);
+  EXPECT_EQ(none.overstressed, 0u);
 }
 
 // Three equal spheres in a column between two walls, every contact (wall and
@@ -137,6 +139,7 @@ TEST(Crushing, LocalMaximaOnlyBreaksOneOfTwoTouchingOverstressedBodies) {
     const auto all = crushdem::experiment::check_crushing(sim, settings_for(sim, 0.2));
     EXPECT_EQ(all.checked, 3u);
     EXPECT_EQ(all.breaks, 3u);  // every overstressed body breaks at once
+    EXPECT_EQ(all.overstressed, 3u);
   }
   Simulation sim = squeezed_column();
   auto c = settings_for(sim, 0.2);
@@ -156,6 +159,7 @@ TEST(Crushing, LocalMaximaOnlyBreaksOneOfTwoTouchingOverstressedBodies) {
   const auto local = crushdem::experiment::check_crushing(sim, c);
   EXPECT_EQ(local.checked, 3u);
   EXPECT_EQ(local.breaks, expected);
+  EXPECT_EQ(local.overstressed, 3u);  // the others wait for the next check
   EXPECT_LT(local.breaks, 3u);
   EXPECT_GE(local.breaks, 1u);
   ASSERT_EQ(local.records.size(), expected);

@@ -45,6 +45,9 @@ struct BreakRecord {
 struct CrushCheck {
   std::size_t checked = 0;      // bodies with enough contacts to be checked
   std::size_t breaks = 0;       // bodies broken at this check
+  std::size_t overstressed = 0;  // checked bodies at or over their strength (>= breaks: the
+                                 //   rules that let some wait, local_maxima_only and
+                                 //   max_breaks_per_check, keep the others for the next check)
   double max_stress_ratio = 0;  // largest q / strength among the checked bodies (before breaking)
   engine::BreakReport report;   // the engine's: overlap energy, rebuild
   std::vector<BreakRecord> records;  // one per break, in break (id) order
