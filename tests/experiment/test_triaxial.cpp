@@ -232,6 +232,25 @@ void expect_same_run(const fs::path& a, const fs::path& b) {
   }
 }
 
+// A restart from `checkpoint` whose sidecar file (".wall", ".breaks") holds
+// `bad`: refused before any file is written in `dir`, naming the file and the
+// way on (delete it).
+void expect_sidecar_refused(const fs::path& dir, const std::string& text,
+                            const fs::path& checkpoint, const std::string& suffix,
+                            const std::string& bad) {
+  crushdem::test::write_text(checkpoint.string() + suffix, bad);
+  fs::create_directories(dir);
+  try {
+    run(dir, text, checkpoint);
+    ADD_FAILURE() << "no error for " << bad;
+  } catch (const crushdem::InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(checkpoint.filename().string() + suffix), std::string::npos) << what;
+    EXPECT_NE(what.find("delete the file"), std::string::npos) << what;
+  }
+  EXPECT_FALSE(fs::exists(dir / "out")) << bad;  // refused before any file
+}
+
 TEST(Triaxial, RestartsFromCheckpointsContinueIdentically) {
   using crushdem::test::read_text;
   const fs::path dir = fresh("restart");
@@ -319,18 +338,8 @@ TEST(Triaxial, RestartsFromCheckpointsContinueIdentically) {
               whole_states.at(1, "wall_s"));  // recovered rows as they were
   }
   // A .wall file that is not one: refused, naming the file, the key and the value.
-  fs::create_directories(dir / "bad_wall");
   for (const char* bad : {"leg_wall_s -3\n", "leg_wall_s soon\n", "wall 5\n"}) {
-    crushdem::test::write_text(newest.string() + ".wall", bad);
-    try {
-      run(dir / "bad_wall", text, newest);
-      ADD_FAILURE() << "no error for " << bad;
-    } catch (const crushdem::InputError& e) {
-      const std::string what = e.what();
-      EXPECT_NE(what.find(newest.filename().string() + ".wall"), std::string::npos) << what;
-      EXPECT_NE(what.find("delete the file"), std::string::npos) << what;
-    }
-    EXPECT_FALSE(fs::exists(dir / "bad_wall/out")) << bad;  // refused before any file
+    expect_sidecar_refused(dir / "bad_wall", text, newest, ".wall", bad);
   }
   EXPECT_TRUE(read_text(checkpoints / "stage-002.ckpt") == final_checkpoint);
   EXPECT_EQ(states_without_wall_time(dir / "whole/out/states.csv"), rows);
@@ -609,17 +618,7 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
   for (const std::string& bad : {std::string("step,id\n") + row, header + "1,2,3\n",
                                  header + "99999999," + row.substr(row.find(',') + 1),
                                  header + "-4," + row.substr(row.find(',') + 1)}) {
-    crushdem::test::write_text(newest.string() + ".breaks", bad);
-    fs::create_directories(dir / "bad_breaks");
-    try {
-      run(dir / "bad_breaks", text, newest);
-      ADD_FAILURE() << "no error for " << bad;
-    } catch (const crushdem::InputError& e) {
-      const std::string what = e.what();
-      EXPECT_NE(what.find(newest.filename().string() + ".breaks"), std::string::npos) << what;
-      EXPECT_NE(what.find("delete the file"), std::string::npos) << what;
-    }
-    EXPECT_FALSE(fs::exists(dir / "bad_breaks/out")) << bad;
+    expect_sidecar_refused(dir / "bad_breaks", text, newest, ".breaks", bad);
   }
 }
 
