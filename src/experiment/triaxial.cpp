@@ -593,13 +593,11 @@ class StageRunner {
 
   EscapeBox box_;
   [[nodiscard]] const std::vector<analysis::PsdRow>& last_psd() const { return last_psd_; }
-  // The breaks since the last call (step of the check, record), for breaks/stage-NNN.csv.
-  std::vector<std::pair<std::uint64_t, BreakRecord>> take_break_log() {
-    return std::exchange(break_log_, {});
-  }
+  // The breaks since the last clear (step of the check, record), for breaks/stage-NNN.csv.
   [[nodiscard]] const std::vector<std::pair<std::uint64_t, BreakRecord>>& break_log() const {
     return break_log_;
   }
+  void clear_break_log() { break_log_.clear(); }
 
  private:
   // Runs `steps` steps, checking for breaks at every multiple of the
@@ -896,7 +894,7 @@ void write_wall_file(const fs::path& checkpoint, double leg_wall_s, double prepa
 constexpr std::string_view break_header =
     "step,id,kind,splits,d_e,q,stress_ratio,contacts,pair_contacts,max_force,"
     "max_force_ratio,largest_neighbour,releasing,parent\n";
-constexpr std::size_t break_fields = 14;
+constexpr std::size_t break_fields = std::ranges::count(break_header, ',') + 1;
 
 std::string break_row(std::uint64_t step, const BreakRecord& r) {
   const std::string parent =
@@ -912,15 +910,15 @@ std::string break_row(std::uint64_t step, const BreakRecord& r) {
 // far, so that a stage resumed from within lists every break of the stage.
 fs::path breaks_file(const fs::path& checkpoint) { return checkpoint.string() + ".breaks"; }
 
-void write_breaks_file(const fs::path& checkpoint, const std::string& rows) {
-  io::write_file_atomically(breaks_file(checkpoint),
-                            [&](std::ostream& out) { out << break_header << rows; });
+// breaks/stage-NNN.csv or a .breaks file: the header, then `rows`.
+void write_break_rows(const fs::path& file, const std::string& rows) {
+  io::write_file_atomically(file, [&](std::ostream& out) { out << break_header << rows; });
 }
 
 // A checkpoint's .breaks file, its rows (no header); empty when there is none
 // (a checkpoint written before crushdem wrote them: the stage's file then
 // lists the breaks after the restart only). Every row must have the
-// header's 14 fields and a step no later than the checkpoint's.
+// header's fields and a step no later than the checkpoint's.
 std::string read_breaks_file(const fs::path& checkpoint, std::uint64_t checkpoint_step) {
   const fs::path file = breaks_file(checkpoint);
   std::ifstream in(file);
@@ -1320,6 +1318,15 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       io::write_pvd(dir / "membrane.pvd", state.membrane_series);
     }
   }
+  // The rows of breaks/stage-NNN.csv so far in this leg: those a restart within
+  // it restored from the checkpoint's .breaks file, then this process's.
+  auto break_rows = [&] {
+    std::string rows = restored_breaks;
+    for (const auto& [step, r] : runner.break_log()) {
+      rows += break_row(step, r);
+    }
+    return rows;
+  };
   auto record = [&](const StageState& s) {
     io::write_file_atomically(dir / "psd" / fmt::format("stage-{:03d}.csv", s.stage), [&](std::ostream& out) {
       out << "diameter,count,percent_finer,number_larger\n";
@@ -1331,14 +1338,8 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     if (config.breakage) {
       // Every break of the stage (docs/breakage.md, "What each break records"); a stage
       // resumed from a checkpoint within it starts with the rows of its .breaks file.
-      const auto broke = runner.take_break_log();
-      io::write_file_atomically(dir / "breaks" / fmt::format("stage-{:03d}.csv", s.stage),
-                                [&](std::ostream& out) {
-                                  out << break_header << restored_breaks;
-                                  for (const auto& [step, r] : broke) {
-                                    out << break_row(step, r);
-                                  }
-                                });
+      write_break_rows(dir / "breaks" / fmt::format("stage-{:03d}.csv", s.stage), break_rows());
+      runner.clear_break_log();
       restored_breaks.clear();
     }
     states += states_row(s);
@@ -1392,11 +1393,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
         write_checkpoint(file);
         write_wall_file(file, progress.wall_s, preparation_wall_s);
         if (config.breakage) {
-          std::string rows = restored_breaks;
-          for (const auto& [step, r] : runner.break_log()) {
-            rows += break_row(step, r);
-          }
-          write_breaks_file(file, rows);
+          write_break_rows(breaks_file(file), break_rows());
         }
         const int keep = config.output.keep_checkpoints;
         std::vector<fs::path> within;
