@@ -26,6 +26,11 @@ Reads (written by `crushdem run` with a [triaxial] section and [breakage] on):
                          parent's equivalent diameter [m]; docs/breakage.md). Read for the
                          last stage and up to 3 before it, each with the PSD of the stage
                          before (the population the breaks came from)
+  RUN_DIR/loads/stage-NNN.csv  optional: the breakage check's view of stage NNN's state by
+                         size class (docs/breakage.md, "Loads by size"): columns splits,
+                         diameter [m], bodies, checked, median_q, median_strength [Pa],
+                         median_ratio, p90_ratio (others ignored). Read for the last stage and
+                         up to 3 before it
   RUN_DIR/config.toml    the run's config: [breakage] weibull_modulus m (3.3 when absent; a
                          missing file gives a warning and m = 3.3)
   RUN_DIR/summary.json   optional: its "wall_s" is the run's wall time when it is a number
@@ -80,6 +85,12 @@ Rules (also in docs/validation.md, "How the figures are made"):
                     columns: chain = the breaks of fragments whose parent broke in the same
                     stage (a chain down one lineage), chain_breaks_last their total (null
                     without the columns).
+  Loads by size     for the last stage with loads/stage-NNN.csv: loads_last = [[d, bodies,
+                    loaded (checked / bodies), median q / p, median strength / p, median
+                    q / strength, 90th percentile q / strength], ...] per size class, largest
+                    first, p = the stage's p (null without the file). What a fractal grading
+                    needs: the fines loaded near their strength as p rises; a class of
+                    unloaded fines (in the voids) cannot break however high p goes.
   Checks (PASS/FAIL in validation.md and *_pass in the JSON; an undefined value fails):
                     ncl_pass: |ncl_slope - compression_law_slope| <= 15 % of
                     |compression_law_slope|; fractal_pass: |fractal_d - 2.5| <= 0.15 over
@@ -107,6 +118,11 @@ Writes, unless --json-only, into RUN_DIR (or --out DIR), PNG at 150 dpi:
   fig7_e_vsm.png     (a) e against V_sm* with the through-origin fit and R^2 (paper Fig. 7),
                      (b) e against the Z <= 5 volume fraction with its fit; stages before
                      breakage drawn hollow (not fitted)
+  fig10_loads_by_size.png  the last stage and up to 3 before it that have a loads file:
+                     (a) the fraction of each size class loaded (>= min_contacts contacts),
+                     (b) the median and 90th percentile of q / strength, (c) the median
+                     strength / p with the size effect's d^(-3/m) through the largest class
+                     and the median q / p; only when the last stage has its loads file
   validation.md      the checks (paper against this run, PASS/FAIL), the figures, every
                      JSON value
   validation.json    the JSON line below
@@ -171,7 +187,7 @@ JSON_KEYS = ["ncl_slope", "compression_law_slope", "ncl_points", "ncl_r2", "ncl_
              "d_max_end", "size_span", "wall_s", "stages", "p_start", "p_end", "e_start", "e_end",
              "v_overlap_star_end", "e_end_union", "unconverged_stages", "ncl_local_slopes",
              "ncl_end_slope", "break_rates_last", "break_rates_unmatched", "breaks_last",
-             "chain_breaks_last", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
+             "chain_breaks_last", "loads_last", "ncl_pass", "fractal_pass", "evsm_pass", "warnings"]
 
 
 def warn(warnings, text):
@@ -289,6 +305,27 @@ def read_breaks(path):
         known = set(ids)
         chain = np.array([q in known for q in parents], bool)
     return {"d_e": table["d_e"], "chain": chain}
+
+
+LOADS_COLUMNS = ["splits", "diameter", "bodies", "checked", "median_q", "median_strength",
+                 "median_ratio", "p90_ratio"]
+
+
+def loads_path(run_dir, stage):
+    return os.path.join(run_dir, "loads", f"stage-{int(stage):03d}.csv")
+
+
+def read_loads(path):
+    """A stage's loads file -> its columns (arrays), or None when there is none (runs
+    written before it, or without breakage)."""
+    if not os.path.isfile(path):
+        return None
+    _, table = read_table(path, LOADS_COLUMNS, what=" (the loads by size of a stage)")
+    if np.any(table["diameter"] <= 0) or np.any(table["bodies"] <= 0):
+        raise RunDirError(f"{path}: columns diameter and bodies: must be > 0")
+    if np.any(table["median_strength"] <= 0):
+        raise RunDirError(f"{path}: column median_strength: must be > 0")
+    return table
 
 
 def minimal_toml_value(text, table, key):
@@ -494,6 +531,20 @@ def analyse(run_dir):
             r["breaks_last"] = b["total"]
             r["chain_breaks_last"] = b["chain_total"]
 
+    # Loads by size at the last stage (relative to its p).
+    r["loads_last"] = None
+    loads = {}
+    found = read_loads(loads_path(run_dir, stage[last]))
+    if found is not None and p[last] > 0:
+        loads[last] = found
+        r["loads_last"] = [
+            [float(d), int(n), float(c / n), float(q / p[last]), float(st / p[last]), float(m_),
+             float(p90)]
+            for d, n, c, q, st, m_, p90 in zip(found["diameter"], found["bodies"],
+                                              found["checked"], found["median_q"],
+                                              found["median_strength"], found["median_ratio"],
+                                              found["p90_ratio"])]
+
     # Fractal dimension (the library's, last stage) and its check on the PSD.
     r["fractal_d"] = float(states["fractal_d"][last])
     r["fractal_r2"] = float(states["fractal_r2"][last])
@@ -590,7 +641,7 @@ def analyse(run_dir):
                              and r["fractal_fit_decades"] >= D_MIN_DECADES)
     r["evsm_pass"] = bool(finite(r["evsm_r2"]) and r["evsm_r2"] >= EVSM_MIN_R2)
     r["warnings"] = warnings
-    context = {"rates": rates, "states": states, "ncl": ncl, "fits": fits, "broken": broken, "last_psd": last_psd,
+    context = {"rates": rates, "loads": loads, "states": states, "ncl": ncl, "fits": fits, "broken": broken, "last_psd": last_psd,
                "d_range": d_range, "unconverged": unconverged}
     return r, context
 
@@ -645,6 +696,12 @@ def load_psds(run_dir, ctx):
     last = len(stage) - 1
     ctx["psds"] = {k: ctx["last_psd"] if k == last else read_psd(psd_path(run_dir, stage[k]))
                    for k in psd_stages(ctx["states"]["breaks"])}
+    # Fig. 10's earlier stages (the last one's loads come from analyse()).
+    if last in ctx["loads"]:
+        for k in range(max(0, last - RATE_STAGES + 1), last):
+            found = read_loads(loads_path(run_dir, stage[k]))
+            if found is not None and ctx["states"]["p"][k] > 0:
+                ctx["loads"][k] = found
     # Fig. 8's earlier stages (the last one's rates come from analyse()).
     if last in ctx["rates"]:
         for k in range(max(1, last - RATE_STAGES + 1), last):
@@ -920,6 +977,55 @@ def figures(r, ctx, out_dir):
         fig.tight_layout()
         save(fig, "fig8_break_rates.png")
 
+    # ---- Fig. 10: the loads by size (what does not break, and why).
+    loads = ctx["loads"]
+    if len(stage) - 1 in loads:
+        fig, axes = plt.subplots(1, 3, figsize=(14, 4.6))
+        shown = sorted(loads)
+        all_d = np.concatenate([loads[k]["diameter"] for k in shown]) * 1e3
+        for idx, k in enumerate(shown):
+            t = loads[k]
+            colour = f"C{idx}" if k != shown[-1] else "k"
+            d = t["diameter"] * 1e3
+            label = f"stage {int(stage[k])}, p = {p[k] * 1e-6:.3g} MPa"
+            axes[0].plot(d, t["checked"] / t["bodies"], "o-", color=colour, ms=4, lw=1,
+                         label=label)
+            axes[1].plot(d, t["median_ratio"], "o-", color=colour, ms=4, lw=1, label=label)
+            axes[1].plot(d, t["p90_ratio"], "^:", color=colour, ms=4, lw=1)
+            axes[2].plot(d, t["median_strength"] / p[k], "s-", color=colour, ms=4, lw=1,
+                         label=label)
+            loaded = t["median_q"] > 0
+            axes[2].plot(d[loaded], t["median_q"][loaded] / p[k], "o:", color=colour, ms=4,
+                         lw=1)
+        t = loads[shown[-1]]
+        xs = np.array([all_d.min(), all_d.max()])
+        top = int(np.argmax(t["diameter"]))
+        axes[2].plot(xs, t["median_strength"][top] / p[len(stage) - 1]
+                     * (xs / (t["diameter"][top] * 1e3)) ** (-3 / r["weibull_modulus"]),
+                     "--", color="C3", lw=1.2,
+                     label=f"size effect d^−3/m (m = {r['weibull_modulus']:g}), last stage")
+        axes[1].axhline(1.0, color="C3", lw=1.2, ls="--", label="q = strength: breaks")
+        for ax in axes:
+            ax.set_xscale("log")
+            log_axis(ax.xaxis, all_d.min(), all_d.max())
+            ax.grid(True, which="both", alpha=0.25)
+            ax.set_xlabel("size class d [mm] (log scale)")
+        axes[0].set_ylim(0, 1.05)
+        axes[0].set_ylabel("fraction of the class loaded (≥ min_contacts contacts)")
+        axes[0].set_title("(a) loaded bodies", fontsize=10)
+        axes[1].set_yscale("log")
+        axes[1].set_ylabel("q / strength: median (o, solid), 90th percentile (^, dotted)")
+        axes[1].set_title("(b) how near their strength", fontsize=10)
+        axes[2].set_yscale("log")
+        axes[2].set_ylabel("/ p: median strength (■, solid), median q of loaded classes (o)")
+        axes[2].set_title("(c) strength and load against the sample's p", fontsize=10)
+        for ax in axes:
+            ax.legend(loc="best", framealpha=0.9, fontsize=7.5)
+        fig.suptitle("Loads by size class at the end of each stage (loads/stage-NNN.csv)",
+                     y=1.0)
+        fig.tight_layout()
+        save(fig, "fig10_loads_by_size.png")
+
 
 # ---------------------------------------------------------------- validation.md
 
@@ -998,13 +1104,24 @@ def validation_text(run_dir, r):
                            + (["of them fragments of the stage"] if with_chain else []),
                            rows, align="rrrrr" if with_chain else "rrrr"), "",
                   "![breaks per particle by size](fig8_break_rates.png)", ""]
+    if r["loads_last"] is not None:
+        rows = [(f"{row[0] * 1e3:.4g}", f"{row[1]:,}", f"{row[2]:.0%}", f"{row[3]:.3g}",
+                 f"{row[4]:.3g}", f"{row[5]:.3f}", f"{row[6]:.3f}") for row in r["loads_last"]]
+        lines += ["## Loads by size, last stage (Fig. 10)", "",
+                  "The breakage check's view of the last state by size class (loads/, "
+                  "docs/breakage.md \"Loads by size\"): medians over each class's bodies, an "
+                  "unloaded body counting with q = 0; p = the stage's p.", "",
+                  md_table(["d [mm]", "bodies", "loaded", "median q / p", "median strength / p",
+                            "median q / strength", "90th percentile q / strength"],
+                           rows, align="rrrrrrr"), "",
+                  "![loads by size](fig10_loads_by_size.png)", ""]
     lines += ["## All values (validation.json)", ""]
     rows = []
     for k in JSON_KEYS:
         if k == "warnings":
             continue
         v = r.get(k)
-        if k == "break_rates_last":
+        if k in ("break_rates_last", "loads_last"):
             text = (f"{len(v)} sizes (table above)" if v is not None else "-")
         elif isinstance(v, list):
             text = ", ".join(str(x) for x in v) if v else "none"

@@ -292,6 +292,56 @@ class CrushingValidationTest(unittest.TestCase):
         self.assertIsNone(r["break_rates_unmatched"])
         self.assertFalse(os.path.exists(os.path.join(self.dir, "fig8_break_rates.png")))
 
+    def write_loads(self, k, rows):
+        """loads/stage-k.csv: rows of (splits, bodies, checked, median_q, median_strength,
+        median_ratio, p90_ratio), d = D0 2^(-splits/3), and an extra column to ignore."""
+        os.makedirs(os.path.join(self.dir, "loads"), exist_ok=True)
+        with open(os.path.join(self.dir, "loads", f"stage-{k:03d}.csv"), "w") as f:
+            f.write("splits,diameter,bodies,checked,median_q,median_strength,median_ratio,"
+                    "p90_ratio,extra\n")
+            for s_, n, c, q, st, m, p90 in rows:
+                f.write(f"{s_},{D0 * 2 ** (-s_ / 3)!r},{n},{c},{q!r},{st!r},{m},{p90},7\n")
+
+    def test_loads_by_size_relative_to_p(self):
+        """The last stage's loads by size class, over its p; Fig. 10 and its table."""
+        make_run(self.dir)
+        p_last = P[STAGES - 1] * (1 + 1e-4)  # states.csv's p of the last stage
+        self.write_loads(STAGES - 1, [(0, 200, 190, 0.5 * p_last, 0.4 * p_last, 0.9, 1.2),
+                                      (3, 400, 100, 0.0, 2.0 * p_last, 0.0, 0.3)])
+        self.write_loads(STAGES - 2, [(0, 300, 300, 1e6, 3e7, 0.1, 0.2)])
+        code, out, err = run_main([self.dir])
+        self.assertEqual(code, 0, err)
+        r = last_json(out)
+        self.assertEqual(len(r["loads_last"]), 2)
+        d, n, loaded, q, st, m, p90 = r["loads_last"][0]
+        self.assertAlmostEqual(d, D0, places=15)
+        self.assertEqual(n, 200)
+        self.assertAlmostEqual(loaded, 0.95, places=12)
+        self.assertAlmostEqual(q, 0.5, places=12)
+        self.assertAlmostEqual(st, 0.4, places=12)
+        self.assertEqual((m, p90), (0.9, 1.2))
+        self.assertAlmostEqual(r["loads_last"][1][2], 0.25, places=12)
+        self.assertAlmostEqual(r["loads_last"][1][4], 2.0, places=12)
+        self.assertTrue(os.path.isfile(os.path.join(self.dir, "fig10_loads_by_size.png")))
+        with open(os.path.join(self.dir, "validation.md")) as f:
+            md = f.read()
+        self.assertIn("| 2 | 200 | 95% | 0.5 | 0.4 | 0.900 | 1.200 |", md)
+        self.assertIn("| 1 | 400 | 25% | 0 | 2 | 0.000 | 0.300 |", md)
+
+    def test_without_loads_files_no_loads_and_no_fig10(self):
+        make_run(self.dir)
+        code, out, err = run_main([self.dir])
+        self.assertEqual(code, 0, err)
+        self.assertIsNone(last_json(out)["loads_last"])
+        self.assertFalse(os.path.exists(os.path.join(self.dir, "fig10_loads_by_size.png")))
+
+    def test_bad_loads_strength_exits_2(self):
+        make_run(self.dir)
+        self.write_loads(STAGES - 1, [(0, 200, 190, 1e6, 0.0, 0.9, 1.2)])
+        code, out, err = run_main([self.dir, "--json-only"])
+        self.assertEqual(code, 2)
+        self.assertIn("stage-012.csv: column median_strength: must be > 0", err)
+
     def test_bad_break_size_exits_2(self):
         make_run(self.dir)
         self.write_breaks(STAGES - 1, [D0, -1.0])

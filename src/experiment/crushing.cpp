@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
@@ -15,15 +16,22 @@ namespace crushdem::experiment {
 std::uint64_t strength_id_of_sphere(std::uint64_t handle_key) { return handle_key & ~(1ull << 63); }
 std::uint64_t strength_id_of_clump(std::uint64_t clump_id) { return clump_id | 1ull << 63; }
 
-CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSettings& settings) {
-  CrushCheck out;
-  constexpr std::size_t none = static_cast<std::size_t>(-1);  // "no such body"
+namespace {
+
+// The contacts a breakage check counts, and the fragment pairs (slot lo, hi)
+// whose birth overlap is being released: those pairs' contacts are left out,
+// as that force is the fragments making room for themselves (an artefact of
+// two spheres standing in for two halves), not a load; counted, a fragment
+// would break again at once under its sibling's push.
+struct LoadingContacts {
+  std::vector<ContactForce> contacts;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> releasing;  // sorted
+};
+
+LoadingContacts loading_contacts(const engine::Simulation& sim,
+                                 const breakage::CrushingSettings& settings) {
+  LoadingContacts out;
   const auto& p = sim.particles();
-  // The contacts of fragment pairs whose birth overlap is being released are
-  // left out: that force is the fragments making room for themselves (an
-  // artefact of two spheres standing in for two halves), not a load; counted,
-  // a fragment would break again at once under its sibling's push.
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> releasing;
   for (const auto& r : sim.releases()) {
     if (settings.policy.push_steps > 0 && !sim.pushing(r)) {
       continue;  // its push is over: what the pair's contact carries now is a load
@@ -31,17 +39,124 @@ CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSetti
     const auto a = p.slot_of(state::ParticleHandle::from_key(r.key_a));
     const auto b = p.slot_of(state::ParticleHandle::from_key(r.key_b));
     if (a && b) {
-      releasing.emplace_back(std::min(*a, *b), std::max(*a, *b));
+      out.releasing.emplace_back(std::min(*a, *b), std::max(*a, *b));
     }
   }
-  std::sort(releasing.begin(), releasing.end());
-  auto contacts = contact_forces(sim);
-  if (!releasing.empty()) {
-    std::erase_if(contacts, [&](const ContactForce& c) {
+  std::sort(out.releasing.begin(), out.releasing.end());
+  out.contacts = contact_forces(sim);
+  if (!out.releasing.empty()) {
+    std::erase_if(out.contacts, [&](const ContactForce& c) {
       return c.kind == ContactKind::pair &&
-             std::binary_search(releasing.begin(), releasing.end(), std::pair{c.i, c.j});
+             std::binary_search(out.releasing.begin(), out.releasing.end(), std::pair{c.i, c.j});
     });
   }
+  return out;
+}
+
+// Calls f(strength id, slot, is_clump, d_e) for every body in body_index order:
+// free spheres by slot, then clumps.
+template <typename F>
+void for_each_body(const state::ParticleStore& p, const state::ClumpStore& cl, F&& f) {
+  for (std::uint32_t i = 0; i < p.size(); ++i) {
+    if (p.clump[i] == state::ParticleStore::no_clump) {
+      f(strength_id_of_sphere(p.handle[i].key()), i, false, 2 * p.radius[i]);
+    }
+  }
+  for (std::uint32_t c = 0; c < cl.size(); ++c) {
+    f(strength_id_of_clump(cl.id[c]), c, true, cl.diameter[c]);
+  }
+}
+
+}  // namespace
+
+std::vector<BodyLoad> body_loads(const engine::Simulation& sim,
+                                 const breakage::CrushingSettings& settings) {
+  const auto stresses = particle_stress(loading_contacts(sim, settings).contacts, sim);
+  std::vector<BodyLoad> out;
+  out.reserve(stresses.size());
+  for_each_body(sim.particles(), sim.clumps(),
+                [&](std::uint64_t id, std::uint32_t, bool, double d) {
+                  const auto& s = stresses[out.size()];
+                  BodyLoad load;
+                  load.diameter = d;
+                  // (+ 0.0: an unloaded body has 0, not -0)
+                  load.mean_stress = (s.stress[0][0] + s.stress[1][1] + s.stress[2][2]) / 3 + 0.0;
+                  load.q = s.principal.octahedral_shear_stress;
+                  load.strength = breakage::strength_of(settings.weibull, settings.seed, id, d);
+                  load.contacts = s.contacts;
+                  load.checked = s.contacts >= settings.min_contacts;
+                  out.push_back(load);
+                });
+  return out;
+}
+
+std::vector<SizeClassLoad> loads_by_size(const std::vector<BodyLoad>& loads,
+                                         const std::vector<bool>& is_smallest) {
+  if (!is_smallest.empty() && is_smallest.size() != loads.size()) {
+    throw std::invalid_argument("loads_by_size: is_smallest and loads differ in length");
+  }
+  std::vector<SizeClassLoad> out;
+  if (loads.empty()) {
+    return out;
+  }
+  double d_max = 0;
+  for (const auto& l : loads) {
+    d_max = std::max(d_max, l.diameter);
+  }
+  auto class_of = [&](double d) { return static_cast<int>(std::lround(3 * std::log2(d_max / d))); };
+  std::vector<std::size_t> order(loads.size());
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    order[k] = k;
+  }
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return class_of(loads[a].diameter) < class_of(loads[b].diameter);
+  });
+  auto median = [](std::vector<double>& v) {
+    std::sort(v.begin(), v.end());
+    const std::size_t n = v.size();
+    return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  };
+  std::vector<double> contacts, mean_stress, q, strength, ratio;
+  for (std::size_t begin = 0; begin < order.size();) {
+    const int k = class_of(loads[order[begin]].diameter);
+    std::size_t end = begin;
+    SizeClassLoad c;
+    c.splits = k;
+    c.diameter = d_max * std::exp2(-k / 3.0);
+    contacts.clear(), mean_stress.clear(), q.clear(), strength.clear(), ratio.clear();
+    for (; end < order.size() && class_of(loads[order[end]].diameter) == k; ++end) {
+      const BodyLoad& l = loads[order[end]];
+      ++c.bodies;
+      c.checked += l.checked ? 1 : 0;
+      c.overstressed += l.checked && l.q >= l.strength ? 1 : 0;
+      c.smallest += !is_smallest.empty() && is_smallest[order[end]] ? 1 : 0;
+      contacts.push_back(l.contacts);
+      mean_stress.push_back(l.mean_stress);
+      q.push_back(l.q);
+      strength.push_back(l.strength);
+      ratio.push_back(l.q / l.strength);
+    }
+    c.median_contacts = median(contacts);
+    c.median_mean_stress = median(mean_stress);
+    c.median_q = median(q);
+    c.median_strength = median(strength);
+    c.median_ratio = median(ratio);  // sorts ratio
+    c.p90_ratio = ratio[std::min(ratio.size() - 1,
+                                 static_cast<std::size_t>(std::ceil(0.9 * ratio.size())) - 1)];
+    c.max_ratio = ratio.back();
+    out.push_back(c);
+    begin = end;
+  }
+  return out;
+}
+
+CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSettings& settings) {
+  CrushCheck out;
+  constexpr std::size_t none = static_cast<std::size_t>(-1);  // "no such body"
+  const auto& p = sim.particles();
+  LoadingContacts loading = loading_contacts(sim, settings);
+  const std::vector<ContactForce>& contacts = loading.contacts;
+  const auto& releasing = loading.releasing;
   const auto stresses = particle_stress(contacts, sim);
   // Each body's largest contact force [N]: the push cap of its fragments.
   const state::BodyIndex index = state::body_index(p, sim.clumps());
@@ -85,14 +200,7 @@ CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSetti
     }
     ++body;
   };
-  for (std::uint32_t i = 0; i < p.size(); ++i) {
-    if (p.clump[i] == state::ParticleStore::no_clump) {
-      consider(strength_id_of_sphere(p.handle[i].key()), i, false, 2 * p.radius[i]);
-    }
-  }
-  for (std::uint32_t c = 0; c < cl.size(); ++c) {
-    consider(strength_id_of_clump(cl.id[c]), c, true, cl.diameter[c]);
-  }
+  for_each_body(p, cl, consider);
   out.overstressed = broken.size();
   if (broken.empty()) {
     return out;

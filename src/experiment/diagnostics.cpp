@@ -199,7 +199,8 @@ void check_state(const engine::Simulation& sim, const EscapeBox& box) {
 }
 
 void write_particle_vtu(const std::filesystem::path& path, const engine::Simulation& sim,
-                        const std::vector<std::int64_t>* coordination_override) {
+                        const std::vector<std::int64_t>* coordination_override,
+                        const breakage::CrushingSettings* crushing) {
   const std::vector<std::int64_t> coordination_of_slot =
       coordination_override != nullptr ? *coordination_override : coordination(sim);
   const auto& p = sim.particles();
@@ -256,15 +257,31 @@ void write_particle_vtu(const std::filesystem::path& path, const engine::Simulat
     z_bigger.int64[i] = smallest.z_bigger[b];
     is_smallest.int64[i] = smallest.is_smallest[b] ? 1 : 0;
   }
-  if (clumps.empty()) {
-    io::write_vertex_vtu(
-        path, p.x, p.y, p.z,
-        {radius, velocity, angular, id, coord, splits, z_smaller, z_bigger, is_smallest});
-  } else {
-    io::write_vertex_vtu(path, p.x, p.y, p.z,
-                         {radius, velocity, angular, id, coord, body, diameter, orientation, splits,
-                          z_smaller, z_bigger, is_smallest});
+  std::vector<io::VtuArray> arrays =
+      clumps.empty() ? std::vector<io::VtuArray>{radius, velocity,  angular,  id,         coord,
+                                                 splits, z_smaller, z_bigger, is_smallest}
+                     : std::vector<io::VtuArray>{radius, velocity,  angular,  id,
+                                                 coord,  body,      diameter, orientation,
+                                                 splits, z_smaller, z_bigger, is_smallest};
+  if (crushing != nullptr) {
+    // Colour by q_over_strength to see which bodies the next check breaks (>= 1).
+    const std::vector<BodyLoad> loads = body_loads(sim, *crushing);
+    io::VtuArray mean_stress{"mean_stress", 1, std::vector<double>(n), {}};
+    io::VtuArray q{"q", 1, std::vector<double>(n), {}};
+    io::VtuArray strength{"strength", 1, std::vector<double>(n), {}};
+    io::VtuArray ratio{"q_over_strength", 1, std::vector<double>(n), {}};
+    for (std::size_t i = 0; i < n; ++i) {
+      const BodyLoad& l = loads[bodies.index.body_of_element[i]];
+      mean_stress.float64[i] = l.mean_stress;
+      q.float64[i] = l.q;
+      strength.float64[i] = l.strength;
+      ratio.float64[i] = l.q / l.strength;
+    }
+    for (auto* a : {&mean_stress, &q, &strength, &ratio}) {
+      arrays.push_back(std::move(*a));
+    }
   }
+  io::write_vertex_vtu(path, p.x, p.y, p.z, arrays);
 }
 
 }  // namespace crushdem::experiment

@@ -905,6 +905,26 @@ std::string break_row(std::uint64_t step, const BreakRecord& r) {
                      r.largest_neighbour, r.releasing ? 1 : 0, parent);
 }
 
+// loads/stage-NNN.csv: the breakage check's view of the recorded state by size
+// class (experiment::loads_by_size, docs/breakage.md "Loads by size").
+void write_loads_by_size(const fs::path& file, const engine::Simulation& sim,
+                         const breakage::CrushingSettings& settings) {
+  const BodyContacts bodies = body_contacts(sim);
+  const auto classes =
+      loads_by_size(body_loads(sim, settings),
+                    analysis::smallest_particles(bodies.set, bodies.contacts).is_smallest);
+  io::write_file_atomically(file, [&](std::ostream& out) {
+    out << "splits,diameter,bodies,checked,overstressed,smallest,median_contacts,"
+           "median_mean_stress,median_q,median_strength,median_ratio,p90_ratio,max_ratio\n";
+    for (const auto& c : classes) {
+      out << fmt::format("{},{:.9e},{},{},{},{},{:g},{:.6e},{:.6e},{:.6e},{:.6f},{:.6f},{:.6f}\n",
+                         c.splits, c.diameter, c.bodies, c.checked, c.overstressed, c.smallest,
+                         c.median_contacts, c.median_mean_stress, c.median_q, c.median_strength,
+                         c.median_ratio, c.p90_ratio, c.max_ratio);
+    }
+  });
+}
+
 // The leg's breaks up to a within-leg checkpoint, which checkpoints do not
 // hold either: CHECKPOINT.breaks, breaks/stage-NNN.csv's header and rows so
 // far, so that a stage resumed from within lists every break of the stage.
@@ -1236,11 +1256,13 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     fs::remove_all(dir / "checkpoints");
     fs::remove_all(dir / "psd");
     fs::remove_all(dir / "breaks");
+    fs::remove_all(dir / "loads");
   }
   fs::create_directories(dir / "snapshots");
   fs::create_directories(dir / "psd");
   if (config.breakage) {
     fs::create_directories(dir / "breaks");
+    fs::create_directories(dir / "loads");
   }
   fs::create_directories(dir / "checkpoints");
   io::write_file_atomically(dir / "config.toml", [&](std::ostream& out) { out << config.text; });
@@ -1341,6 +1363,9 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       write_break_rows(dir / "breaks" / fmt::format("stage-{:03d}.csv", s.stage), break_rows());
       runner.clear_break_log();
       restored_breaks.clear();
+      // The loads by size class at the recorded state (docs/breakage.md, "Loads by size").
+      write_loads_by_size(dir / "loads" / fmt::format("stage-{:03d}.csv", s.stage), *sim,
+                          *config.breakage);
     }
     states += states_row(s);
     io::write_file_atomically(dir / "states.csv", [&](std::ostream& out) { out << states; });
@@ -1352,7 +1377,8 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       return;
     }
     const std::string stem = fmt::format("stage-{:03d}", s.stage);
-    write_particle_vtu(dir / "snapshots" / (stem + ".vtu"), *sim);
+    write_particle_vtu(dir / "snapshots" / (stem + ".vtu"), *sim, nullptr,
+                       config.breakage ? &*config.breakage : nullptr);
     write_membrane_vtu(dir / "snapshots" / ("membrane-" + stem + ".vtu"), *sim->membrane());
     state.particle_series.push_back({static_cast<double>(s.stage), "snapshots/" + stem + ".vtu"});
     state.membrane_series.push_back(

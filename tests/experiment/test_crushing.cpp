@@ -13,6 +13,7 @@
 #include <iterator>
 #include <numbers>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -351,9 +352,10 @@ TEST(Crushing, ElasticEnergyOfTwoWallSprings) {
 
 namespace {
 
-// One Int64 point array of a VTU written by io::write_vertex_vtu (raw appended
-// data, a UInt64 byte count before each block).
-std::vector<std::int64_t> vtu_int64_array(const fs::path& path, const std::string& name) {
+// One point array of a VTU written by io::write_vertex_vtu (raw appended data,
+// a UInt64 byte count before each block): T = std::int64_t or double.
+template <typename T>
+std::vector<T> vtu_array(const fs::path& path, const std::string& name) {
   std::ifstream in(path, std::ios::binary);
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const std::size_t tag = text.find("Name=\"" + name + "\"");
@@ -366,9 +368,13 @@ std::vector<std::int64_t> vtu_int64_array(const fs::path& path, const std::strin
   const std::size_t data = text.find('_', text.find("<AppendedData")) + 1;
   std::uint64_t bytes = 0;
   std::memcpy(&bytes, text.data() + data + offset, sizeof bytes);
-  std::vector<std::int64_t> v(bytes / sizeof(std::int64_t));
+  std::vector<T> v(bytes / sizeof(T));
   std::memcpy(v.data(), text.data() + data + offset + sizeof bytes, bytes);
   return v;
+}
+
+std::vector<std::int64_t> vtu_int64_array(const fs::path& path, const std::string& name) {
+  return vtu_array<std::int64_t>(path, name);
 }
 
 }  // namespace
@@ -408,4 +414,97 @@ TEST(Crushing, SnapshotMarksTheSmallestParticles) {
   EXPECT_EQ(vtu_int64_array(file, "z_smaller"), (std::vector<std::int64_t>{2, 0, 0}));
   EXPECT_EQ(vtu_int64_array(file, "z_bigger"), (std::vector<std::int64_t>{0, 1, 1}));
   fs::remove_all(dir);
+}
+
+// The check's view of the squeezed sphere (uniaxial sigma_zz = 2 r F / V):
+// body_loads gives the closed-form mean stress and q and the Weibull strength,
+// and the snapshot carries them with q / strength for ParaView.
+TEST(Crushing, BodyLoadsAndTheSnapshotGiveTheClosedFormStressAndStrength) {
+  Simulation sim = squeezed_sphere();
+  const auto settings = settings_for(sim, 0.8);
+  const auto loads = crushdem::experiment::body_loads(sim, settings);
+  ASSERT_EQ(loads.size(), 1u);
+  const double q = closed_form_q();
+  const double sigma = 3.0 / std::sqrt(2.0) * q;
+  EXPECT_NEAR(loads[0].q / q, 1.0, 1e-12);
+  EXPECT_NEAR(loads[0].mean_stress / (sigma / 3), 1.0, 1e-12);
+  EXPECT_NEAR(loads[0].strength / (0.8 * q), 1.0, 1e-12);
+  EXPECT_EQ(loads[0].contacts, 2u);
+  EXPECT_TRUE(loads[0].checked);
+  EXPECT_DOUBLE_EQ(loads[0].diameter, 2 * r);
+
+  const fs::path dir = fs::temp_directory_path() / "crushdem_test_snapshot_loads";
+  fs::create_directories(dir);
+  const fs::path file = dir / "snapshot.vtu";
+  crushdem::experiment::write_particle_vtu(file, sim, nullptr, &settings);
+  const auto ratio = vtu_array<double>(file, "q_over_strength");
+  ASSERT_EQ(ratio.size(), 1u);
+  EXPECT_NEAR(ratio[0], 1 / 0.8, 1e-12);
+  EXPECT_NEAR(vtu_array<double>(file, "q").at(0) / q, 1.0, 1e-12);
+  EXPECT_NEAR(vtu_array<double>(file, "mean_stress").at(0) / (sigma / 3), 1.0, 1e-12);
+  // Without the settings, no load arrays (a run without [breakage]).
+  crushdem::experiment::write_particle_vtu(file, sim);
+  std::ifstream in(file, std::ios::binary);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(text.find("q_over_strength"), std::string::npos);
+  fs::remove_all(dir);
+
+  // Nothing changed: the check still breaks it (q / strength 1.25).
+  const auto check = crushdem::experiment::check_crushing(sim, settings);
+  EXPECT_EQ(check.breaks, 1u);
+}
+
+// Size classes of k splits below the largest body (a factor 2^(1/3) each):
+// counts, the smallest flags, medians and the nearest-rank 90th percentile.
+TEST(Crushing, LoadsBySizeGroupsBySplitLevel) {
+  using crushdem::experiment::BodyLoad;
+  std::vector<BodyLoad> loads;
+  const double d0 = 2e-3;
+  // Class 0: two bodies; class 1 (d0 2^(-1/3), one 1 % off): three; class 3: ten.
+  auto add = [&](double d, double q, double strength, std::uint32_t contacts) {
+    BodyLoad l;
+    l.diameter = d;
+    l.q = q;
+    l.mean_stress = 2 * q;
+    l.strength = strength;
+    l.contacts = contacts;
+    l.checked = contacts >= 2;
+    loads.push_back(l);
+  };
+  add(d0, 1.0, 2.0, 6);
+  add(d0, 3.0, 2.0, 4);  // overstressed
+  const double d1 = d0 * std::exp2(-1.0 / 3);
+  add(d1, 1.0, 4.0, 3);
+  add(d1 * 1.01, 2.0, 4.0, 1);  // not checked: over nothing
+  add(d1, 0.0, 4.0, 0);
+  const double d3 = d0 / 2;
+  for (int k = 1; k <= 10; ++k) {
+    add(d3, k, 10.0, 2);  // ratios 0.1 ... 1.0
+  }
+  std::vector<bool> smallest(loads.size(), false);
+  smallest[2] = smallest[4] = true;
+  const auto classes = crushdem::experiment::loads_by_size(loads, smallest);
+  ASSERT_EQ(classes.size(), 3u);
+  EXPECT_EQ(classes[0].splits, 0);
+  EXPECT_EQ(classes[1].splits, 1);
+  EXPECT_EQ(classes[2].splits, 3);
+  EXPECT_DOUBLE_EQ(classes[2].diameter, d3);
+  EXPECT_EQ(classes[0].bodies, 2u);
+  EXPECT_EQ(classes[0].overstressed, 1u);
+  EXPECT_DOUBLE_EQ(classes[0].median_q, 2.0);
+  EXPECT_DOUBLE_EQ(classes[0].median_ratio, 1.0);
+  EXPECT_DOUBLE_EQ(classes[0].max_ratio, 1.5);
+  EXPECT_EQ(classes[1].bodies, 3u);
+  EXPECT_EQ(classes[1].checked, 1u);
+  EXPECT_EQ(classes[1].smallest, 2u);
+  EXPECT_DOUBLE_EQ(classes[1].median_contacts, 1.0);
+  EXPECT_DOUBLE_EQ(classes[1].median_mean_stress, 2.0);
+  EXPECT_DOUBLE_EQ(classes[1].median_ratio, 0.25);
+  EXPECT_EQ(classes[2].bodies, 10u);
+  EXPECT_EQ(classes[2].overstressed, 1u);  // ratio exactly 1 breaks
+  EXPECT_NEAR(classes[2].median_ratio, 0.55, 1e-15);
+  EXPECT_DOUBLE_EQ(classes[2].p90_ratio, 0.9);
+  EXPECT_DOUBLE_EQ(classes[2].median_strength, 10.0);
+  EXPECT_TRUE(crushdem::experiment::loads_by_size({}, {}).empty());
+  EXPECT_THROW((void)crushdem::experiment::loads_by_size(loads, {true}), std::invalid_argument);
 }

@@ -582,6 +582,47 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
   EXPECT_EQ(listed, breaks);
   EXPECT_GT(with_parent, 0U) << "some fragment should have broken again";
 
+  // loads/stage-NNN.csv: the check's view by size class. Every body in one class; a
+  // crushing stage (stage 0 does not crush) in equilibrium that ended because nothing
+  // broke has nothing overstressed.
+  for (int stage = 0; stage < 3; ++stage) {
+    std::istringstream rows(crushdem::test::read_text(
+        dir / "whole/out/loads" / ("stage-00" + std::to_string(stage) + ".csv")));
+    std::getline(rows, line);
+    EXPECT_EQ(line,
+              "splits,diameter,bodies,checked,overstressed,smallest,median_contacts,"
+              "median_mean_stress,median_q,median_strength,median_ratio,p90_ratio,max_ratio");
+    double bodies = 0;
+    double overstressed = 0;
+    int classes = 0;
+    while (std::getline(rows, line)) {
+      std::istringstream r(line);
+      std::vector<std::string> f(13);
+      for (auto& x : f) {
+        std::getline(r, x, ',');
+      }
+      EXPECT_NEAR(std::stod(f[1]), 2e-3 * std::pow(0.5, std::stod(f[0]) / 3), 1e-12) << line;
+      bodies += std::stod(f[2]);
+      overstressed += std::stod(f[4]);
+      EXPECT_LE(std::stod(f[3]), std::stod(f[2])) << line;
+      EXPECT_GT(std::stod(f[9]), 0.0) << line;                // strength
+      EXPECT_LE(std::stod(f[10]), std::stod(f[11])) << line;  // median <= p90 <= max
+      EXPECT_LE(std::stod(f[11]), std::stod(f[12])) << line;
+      if (stage == 0) {
+        // The intact sample at the stage's stress: the mean stress of a typical grain
+        // is of the order of the sample's (~1.6 MPa with the void space).
+        EXPECT_GT(std::stod(f[7]), 0.5 * s.at(0, "p")) << line;
+        EXPECT_LT(std::stod(f[7]), 4.0 * s.at(0, "p")) << line;
+      }
+      ++classes;
+    }
+    EXPECT_EQ(bodies, s.at(stage, "particles")) << stage;
+    EXPECT_EQ(classes > 1, stage > 0 && s.at(stage, "breaks") > 0) << stage;
+    if (stage > 0 && s.at(stage, "converged") == 1.0) {
+      EXPECT_EQ(overstressed, 0.0) << stage;
+    }
+  }
+
   fs::create_directories(dir / "from_stage_1");
   const auto a = run(dir / "from_stage_1", text, dir / "whole/out/checkpoints/stage-001.ckpt");
   EXPECT_EQ(a.state_hash, whole.state_hash);
@@ -589,6 +630,8 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
   expect_same_run(dir / "whole/out", dir / "from_stage_1/out");
   EXPECT_EQ(crushdem::test::read_text(dir / "whole/out/breaks/stage-002.csv"),
             crushdem::test::read_text(dir / "from_stage_1/out/breaks/stage-002.csv"));
+  EXPECT_EQ(crushdem::test::read_text(dir / "whole/out/loads/stage-002.csv"),
+            crushdem::test::read_text(dir / "from_stage_1/out/loads/stage-002.csv"));
 
   // From within stage 2 (its newest checkpoint): the checkpoint's .breaks file
   // holds the stage's breaks so far, so the resumed stage lists every break of

@@ -61,6 +61,48 @@ struct CrushCheck {
 // Checks every body of `sim` and breaks those at or over their strength.
 CrushCheck check_crushing(engine::Simulation& sim, const breakage::CrushingSettings& settings);
 
+// What the breakage check sees of one body (body_loads): its average stress
+// from the contacts check_crushing counts (the birth push of fragments still
+// being released is left out), and its strength.
+struct BodyLoad {
+  double diameter = 0;         // [m] d_e
+  double mean_stress = 0;      // [Pa] trace / 3 of its average stress, compression positive
+  double q = 0;                // [Pa] octahedral shear stress
+  double strength = 0;         // [Pa] its Weibull strength (breakage/strength.hpp)
+  std::uint32_t contacts = 0;  // in its stress: pairs, walls, membrane
+  bool checked = false;  // contacts >= min_contacts: the check would break it at q >= strength
+};
+
+// Every body's load, in state::body_index order (free spheres by slot, then
+// clumps), exactly as the next check_crushing would judge it. Changes nothing.
+[[nodiscard]] std::vector<BodyLoad> body_loads(const engine::Simulation& sim,
+                                               const breakage::CrushingSettings& settings);
+
+// The loads of one size class (loads_by_size): bodies with d_e within a factor
+// 2^(1/6) of d_max 2^(-k/3), the sizes of k splits of a uniform start (docs/breakage.md,
+// "Loads by size"). Medians over all the class's bodies (an unloaded body counts with
+// q = 0); ratio = q / strength.
+struct SizeClassLoad {
+  int splits = 0;       // k
+  double diameter = 0;  // [m] d_max 2^(-k/3)
+  std::size_t bodies = 0;
+  std::size_t checked = 0;       // with >= min_contacts contacts
+  std::size_t overstressed = 0;  // checked, q >= strength
+  std::size_t smallest = 0;      // Z_sm <= Z_bg (analysis::smallest_particles)
+  double median_contacts = 0;
+  double median_mean_stress = 0;  // [Pa]
+  double median_q = 0;            // [Pa]
+  double median_strength = 0;     // [Pa]
+  double median_ratio = 0;
+  double p90_ratio = 0;  // 90th percentile (nearest rank)
+  double max_ratio = 0;
+};
+
+// Groups `loads` into size classes from the largest down (no empty class);
+// is_smallest (same order and length as loads, or empty) flags Z_sm <= Z_bg.
+[[nodiscard]] std::vector<SizeClassLoad> loads_by_size(const std::vector<BodyLoad>& loads,
+                                                       const std::vector<bool>& is_smallest);
+
 // The bodies of the current state as the analysis library's particle set (free
 // spheres, then clumps: state::body_index's order, d_e and exact volume) and
 // their touching contact points (one per touching pair of elements of two
