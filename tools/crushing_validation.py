@@ -88,7 +88,8 @@ Rules (also in docs/validation.md, "How the figures are made"):
   Loads by size     for the last stage with loads/stage-NNN.csv: loads_last = [[d, bodies,
                     loaded (checked / bodies), median q / p, median strength / p, median
                     q / strength, 90th percentile q / strength], ...] per size class, largest
-                    first, p = the stage's p (null without the file). What a fractal grading
+                    first (q and q / strength over the class's checked bodies, as the C++
+                    writes them), p = the stage's p (null without the file). What a fractal grading
                     needs: the fines loaded near their strength as p rises; a class of
                     unloaded fines (in the voids) cannot break however high p goes.
   Checks (PASS/FAIL in validation.md and *_pass in the JSON; an undefined value fails):
@@ -120,9 +121,10 @@ Writes, unless --json-only, into RUN_DIR (or --out DIR), PNG at 150 dpi:
                      breakage drawn hollow (not fitted)
   fig10_loads_by_size.png  the last stage and up to 3 before it that have a loads file:
                      (a) the fraction of each size class loaded (>= min_contacts contacts),
-                     (b) the median and 90th percentile of q / strength, (c) the median
-                     strength / p with the size effect's d^(-3/m) through the largest class
-                     and the median q / p; only when the last stage has its loads file
+                     (b) the median and 90th percentile of q / strength of the loaded,
+                     (c) the median strength / p with the size effect's d^(-3/m) through
+                     the largest class and the loaded's median q / p; only when the last
+                     stage has its loads file
   validation.md      the checks (paper against this run, PASS/FAIL), the figures, every
                      JSON value
   validation.json    the JSON line below
@@ -990,11 +992,12 @@ def figures(r, ctx, out_dir):
             label = f"stage {int(stage[k])}, p = {p[k] * 1e-6:.3g} MPa"
             axes[0].plot(d, t["checked"] / t["bodies"], "o-", color=colour, ms=4, lw=1,
                          label=label)
-            axes[1].plot(d, t["median_ratio"], "o-", color=colour, ms=4, lw=1, label=label)
-            axes[1].plot(d, t["p90_ratio"], "^:", color=colour, ms=4, lw=1)
+            loaded = t["checked"] > 0  # the load's medians are over the checked bodies
+            axes[1].plot(d[loaded], t["median_ratio"][loaded], "o-", color=colour, ms=4, lw=1,
+                         label=label)
+            axes[1].plot(d[loaded], t["p90_ratio"][loaded], "^:", color=colour, ms=4, lw=1)
             axes[2].plot(d, t["median_strength"] / p[k], "s-", color=colour, ms=4, lw=1,
                          label=label)
-            loaded = t["median_q"] > 0
             axes[2].plot(d[loaded], t["median_q"][loaded] / p[k], "o:", color=colour, ms=4,
                          lw=1)
         t = loads[shown[-1]]
@@ -1014,10 +1017,10 @@ def figures(r, ctx, out_dir):
         axes[0].set_ylabel("fraction of the class loaded (≥ min_contacts contacts)")
         axes[0].set_title("(a) loaded bodies", fontsize=10)
         axes[1].set_yscale("log")
-        axes[1].set_ylabel("q / strength: median (o, solid), 90th percentile (^, dotted)")
-        axes[1].set_title("(b) how near their strength", fontsize=10)
+        axes[1].set_ylabel("q / strength of the loaded: median (o), 90th pct. (^)")
+        axes[1].set_title("(b) how near their strength the loaded are", fontsize=10)
         axes[2].set_yscale("log")
-        axes[2].set_ylabel("/ p: median strength (■, solid), median q of loaded classes (o)")
+        axes[2].set_ylabel("over p: median strength (■), median q of the loaded (o)")
         axes[2].set_title("(c) strength and load against the sample's p", fontsize=10)
         for ax in axes:
             ax.legend(loc="best", framealpha=0.9, fontsize=7.5)
@@ -1109,8 +1112,9 @@ def validation_text(run_dir, r):
                  f"{row[4]:.3g}", f"{row[5]:.3f}", f"{row[6]:.3f}") for row in r["loads_last"]]
         lines += ["## Loads by size, last stage (Fig. 10)", "",
                   "The breakage check's view of the last state by size class (loads/, "
-                  "docs/breakage.md \"Loads by size\"): medians over each class's bodies, an "
-                  "unloaded body counting with q = 0; p = the stage's p.", "",
+                  "docs/breakage.md \"Loads by size\"): loaded = the fraction of the "
+                  "class with enough contacts to be checked; the medians of q and q / "
+                  "strength are over those, the strength's over all; p = the stage's p.", "",
                   md_table(["d [mm]", "bodies", "loaded", "median q / p", "median strength / p",
                             "median q / strength", "90th percentile q / strength"],
                            rows, align="rrrrrrr"), "",

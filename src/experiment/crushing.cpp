@@ -131,19 +131,23 @@ std::vector<SizeClassLoad> loads_by_size(const std::vector<BodyLoad>& loads,
       c.overstressed += l.checked && l.q >= l.strength ? 1 : 0;
       c.smallest += !is_smallest.empty() && is_smallest[order[end]] ? 1 : 0;
       contacts.push_back(l.contacts);
-      mean_stress.push_back(l.mean_stress);
-      q.push_back(l.q);
       strength.push_back(l.strength);
-      ratio.push_back(l.q / l.strength);
+      if (l.checked) {
+        mean_stress.push_back(l.mean_stress);
+        q.push_back(l.q);
+        ratio.push_back(l.q / l.strength);
+      }
     }
     c.median_contacts = median(contacts);
-    c.median_mean_stress = median(mean_stress);
-    c.median_q = median(q);
     c.median_strength = median(strength);
-    c.median_ratio = median(ratio);  // sorts ratio
-    c.p90_ratio = ratio[std::min(ratio.size() - 1,
-                                 static_cast<std::size_t>(std::ceil(0.9 * ratio.size())) - 1)];
-    c.max_ratio = ratio.back();
+    if (!ratio.empty()) {
+      c.median_mean_stress = median(mean_stress);
+      c.median_q = median(q);
+      c.median_ratio = median(ratio);  // sorts ratio
+      c.p90_ratio = ratio[std::min(ratio.size() - 1,
+                                   static_cast<std::size_t>(std::ceil(0.9 * ratio.size())) - 1)];
+      c.max_ratio = ratio.back();
+    }
     out.push_back(c);
     begin = end;
   }

@@ -455,7 +455,8 @@ TEST(Crushing, BodyLoadsAndTheSnapshotGiveTheClosedFormStressAndStrength) {
 }
 
 // Size classes of k splits below the largest body (a factor 2^(1/3) each):
-// counts, the smallest flags, medians and the nearest-rank 90th percentile.
+// counts, the smallest flags, medians (the load's over the checked bodies) and
+// the nearest-rank 90th percentile.
 TEST(Crushing, LoadsBySizeGroupsBySplitLevel) {
   using crushdem::experiment::BodyLoad;
   std::vector<BodyLoad> loads;
@@ -475,16 +476,23 @@ TEST(Crushing, LoadsBySizeGroupsBySplitLevel) {
   add(d0, 3.0, 2.0, 4);  // overstressed
   const double d1 = d0 * std::exp2(-1.0 / 3);
   add(d1, 1.0, 4.0, 3);
-  add(d1 * 1.01, 2.0, 4.0, 1);  // not checked: over nothing
+  add(d1 * 1.01, 3.0, 4.0, 1);  // not checked: in no median of the load
+  add(d1, 5.0, 4.0, 1);
   add(d1, 0.0, 4.0, 0);
   const double d3 = d0 / 2;
   for (int k = 1; k <= 10; ++k) {
     add(d3, k, 10.0, 2);  // ratios 0.1 ... 1.0
   }
+  add(d0 / 4, 7.0, 20.0, 1);  // class 6: nothing checked, no load medians
   std::vector<bool> smallest(loads.size(), false);
   smallest[2] = smallest[4] = true;
   const auto classes = crushdem::experiment::loads_by_size(loads, smallest);
-  ASSERT_EQ(classes.size(), 3u);
+  ASSERT_EQ(classes.size(), 4u);
+  EXPECT_EQ(classes[3].splits, 6);
+  EXPECT_EQ(classes[3].checked, 0u);
+  EXPECT_EQ(classes[3].median_q, 0.0);
+  EXPECT_EQ(classes[3].max_ratio, 0.0);
+  EXPECT_EQ(classes[3].median_strength, 20.0);
   EXPECT_EQ(classes[0].splits, 0);
   EXPECT_EQ(classes[1].splits, 1);
   EXPECT_EQ(classes[2].splits, 3);
@@ -494,12 +502,14 @@ TEST(Crushing, LoadsBySizeGroupsBySplitLevel) {
   EXPECT_DOUBLE_EQ(classes[0].median_q, 2.0);
   EXPECT_DOUBLE_EQ(classes[0].median_ratio, 1.0);
   EXPECT_DOUBLE_EQ(classes[0].max_ratio, 1.5);
-  EXPECT_EQ(classes[1].bodies, 3u);
+  EXPECT_EQ(classes[1].bodies, 4u);
   EXPECT_EQ(classes[1].checked, 1u);
   EXPECT_EQ(classes[1].smallest, 2u);
-  EXPECT_DOUBLE_EQ(classes[1].median_contacts, 1.0);
+  EXPECT_DOUBLE_EQ(classes[1].median_contacts, 1.0);  // of all four: 0, 1, 1, 3
+  EXPECT_DOUBLE_EQ(classes[1].median_q, 1.0);         // of the checked one only
   EXPECT_DOUBLE_EQ(classes[1].median_mean_stress, 2.0);
   EXPECT_DOUBLE_EQ(classes[1].median_ratio, 0.25);
+  EXPECT_DOUBLE_EQ(classes[1].max_ratio, 0.25);
   EXPECT_EQ(classes[2].bodies, 10u);
   EXPECT_EQ(classes[2].overstressed, 1u);  // ratio exactly 1 breaks
   EXPECT_NEAR(classes[2].median_ratio, 0.55, 1e-15);

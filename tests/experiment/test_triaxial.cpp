@@ -539,43 +539,56 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
   // breaks/stage-NNN.csv: one row per break, as many as states.csv counts, each at or over
   // its strength, with its lineage, contacts and place in the force network.
   // A fragment's parent is a body that broke at an earlier check, one split before.
+  // A stage file of the run's FOLDER: its header checked, then each row and its fields.
+  auto stage_rows = [&](const std::string& folder, int stage, const std::string& header) {
+    std::istringstream in(crushdem::test::read_text(dir / "whole/out" / folder /
+                                                    ("stage-00" + std::to_string(stage) + ".csv")));
+    std::string row;
+    std::getline(in, row);
+    EXPECT_EQ(row, header) << folder;
+    std::vector<std::pair<std::string, std::vector<std::string>>> rows;
+    while (std::getline(in, row)) {
+      std::istringstream r(row);
+      std::vector<std::string> fields;
+      for (std::string x; std::getline(r, x, ',');) {
+        fields.push_back(x);
+      }
+      EXPECT_EQ(fields.size(), static_cast<std::size_t>(std::ranges::count(header, ',') + 1))
+          << row;
+      fields.resize(std::ranges::count(header, ',') + 1);
+      rows.emplace_back(row, fields);
+    }
+    return rows;
+  };
   double listed = 0;
   std::map<std::string, std::pair<long, int>> broken;  // id -> (step, splits)
   std::size_t with_parent = 0;
   for (int stage = 0; stage < 3; ++stage) {
-    std::istringstream rows(crushdem::test::read_text(
-        dir / "whole/out/breaks" / ("stage-00" + std::to_string(stage) + ".csv")));
-    std::getline(rows, line);
-    EXPECT_EQ(line,
-              "step,id,kind,splits,d_e,q,stress_ratio,contacts,pair_contacts,max_force,"
-              "max_force_ratio,largest_neighbour,releasing,parent");
-    while (std::getline(rows, line)) {
-      std::istringstream r(line);
-      std::vector<std::string> f(14);
-      for (auto& x : f) {
-        std::getline(r, x, ',');
-      }
+    for (const auto& [row_text, f] :
+         stage_rows("breaks", stage,
+                    "step,id,kind,splits,d_e,q,stress_ratio,contacts,pair_contacts,max_force,"
+                    "max_force_ratio,largest_neighbour,releasing,parent")) {
       const long step = std::stol(f[0]);
       const int splits = std::stoi(f[3]);
       if (splits == 0) {
-        EXPECT_EQ(f[13], "-1") << line;
+        EXPECT_EQ(f[13], "-1") << row_text;
       } else {
         const auto parent = broken.find(f[13]);
-        ASSERT_NE(parent, broken.end()) << "parent never broke: " << line;
-        EXPECT_LT(parent->second.first, step) << line;
-        EXPECT_EQ(parent->second.second + 1, splits) << line;
+        ASSERT_NE(parent, broken.end()) << "parent never broke: " << row_text;
+        EXPECT_LT(parent->second.first, step) << row_text;
+        EXPECT_EQ(parent->second.second + 1, splits) << row_text;
         ++with_parent;
       }
       broken[f[1]] = {step, splits};
       EXPECT_EQ(f[2], "sphere");
       const double d = std::stod(f[4]);
       EXPECT_NEAR(d, 2e-3 * std::pow(0.5, std::stod(f[3]) / 3), 1e-12)
-          << line;  // d x 2^(-splits/3)
-      EXPECT_GE(std::stod(f[6]), 1.0) << line;
-      EXPECT_GT(std::stod(f[5]), 0.0) << line;
-      EXPECT_GE(std::stod(f[7]), std::stod(f[8])) << line;
-      EXPECT_GT(std::stod(f[9]), 0.0) << line;
-      EXPECT_GT(std::stod(f[10]), 0.0) << line;
+          << row_text;  // d x 2^(-splits/3)
+      EXPECT_GE(std::stod(f[6]), 1.0) << row_text;
+      EXPECT_GT(std::stod(f[5]), 0.0) << row_text;
+      EXPECT_GE(std::stod(f[7]), std::stod(f[8])) << row_text;
+      EXPECT_GT(std::stod(f[9]), 0.0) << row_text;
+      EXPECT_GT(std::stod(f[10]), 0.0) << row_text;
       ++listed;
     }
   }
@@ -586,33 +599,25 @@ TEST(Triaxial, CrushingStagesBreakConserveMassAndRestartIdentically) {
   // crushing stage (stage 0 does not crush) in equilibrium that ended because nothing
   // broke has nothing overstressed.
   for (int stage = 0; stage < 3; ++stage) {
-    std::istringstream rows(crushdem::test::read_text(
-        dir / "whole/out/loads" / ("stage-00" + std::to_string(stage) + ".csv")));
-    std::getline(rows, line);
-    EXPECT_EQ(line,
-              "splits,diameter,bodies,checked,overstressed,smallest,median_contacts,"
-              "median_mean_stress,median_q,median_strength,median_ratio,p90_ratio,max_ratio");
     double bodies = 0;
     double overstressed = 0;
     int classes = 0;
-    while (std::getline(rows, line)) {
-      std::istringstream r(line);
-      std::vector<std::string> f(13);
-      for (auto& x : f) {
-        std::getline(r, x, ',');
-      }
-      EXPECT_NEAR(std::stod(f[1]), 2e-3 * std::pow(0.5, std::stod(f[0]) / 3), 1e-12) << line;
+    for (const auto& [row_text, f] : stage_rows(
+             "loads", stage,
+             "splits,diameter,bodies,checked,overstressed,smallest,median_contacts,"
+             "median_mean_stress,median_q,median_strength,median_ratio,p90_ratio,max_ratio")) {
+      EXPECT_NEAR(std::stod(f[1]), 2e-3 * std::pow(0.5, std::stod(f[0]) / 3), 1e-12) << row_text;
       bodies += std::stod(f[2]);
       overstressed += std::stod(f[4]);
-      EXPECT_LE(std::stod(f[3]), std::stod(f[2])) << line;
-      EXPECT_GT(std::stod(f[9]), 0.0) << line;                // strength
-      EXPECT_LE(std::stod(f[10]), std::stod(f[11])) << line;  // median <= p90 <= max
-      EXPECT_LE(std::stod(f[11]), std::stod(f[12])) << line;
+      EXPECT_LE(std::stod(f[3]), std::stod(f[2])) << row_text;
+      EXPECT_GT(std::stod(f[9]), 0.0) << row_text;                // strength
+      EXPECT_LE(std::stod(f[10]), std::stod(f[11])) << row_text;  // median <= p90 <= max
+      EXPECT_LE(std::stod(f[11]), std::stod(f[12])) << row_text;
       if (stage == 0) {
         // The intact sample at the stage's stress: the mean stress of a typical grain
         // is of the order of the sample's (~1.6 MPa with the void space).
-        EXPECT_GT(std::stod(f[7]), 0.5 * s.at(0, "p")) << line;
-        EXPECT_LT(std::stod(f[7]), 4.0 * s.at(0, "p")) << line;
+        EXPECT_GT(std::stod(f[7]), 0.5 * s.at(0, "p")) << row_text;
+        EXPECT_LT(std::stod(f[7]), 4.0 * s.at(0, "p")) << row_text;
       }
       ++classes;
     }

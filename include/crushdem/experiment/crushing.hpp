@@ -80,8 +80,9 @@ struct BodyLoad {
 
 // The loads of one size class (loads_by_size): bodies with d_e within a factor
 // 2^(1/6) of d_max 2^(-k/3), the sizes of k splits of a uniform start (docs/breakage.md,
-// "Loads by size"). Medians over all the class's bodies (an unloaded body counts with
-// q = 0); ratio = q / strength.
+// "Loads by size"). Contacts and strength: medians over all the class's bodies; mean
+// stress, q and ratio = q / strength: over its checked bodies (those the check can
+// break), 0 when it has none.
 struct SizeClassLoad {
   int splits = 0;       // k
   double diameter = 0;  // [m] d_max 2^(-k/3)
