@@ -1022,8 +1022,12 @@ def figures(r, ctx, out_dir):
         axes[2].set_yscale("log")
         axes[2].set_ylabel("over p: median strength (■), median q of the loaded (o)")
         axes[2].set_title("(c) strength and load against the sample's p", fontsize=10)
-        for ax in axes:
-            ax.legend(loc="best", framealpha=0.9, fontsize=7.5)
+        low, _ = axes[1].get_ylim()
+        axes[1].set_ylim(low, 3.0)  # room above q = strength for the legend
+        log_axis(axes[1].yaxis, low, 3.0)
+        for ax, where in zip(axes, ("lower right", "upper center", "lower left")):
+            ax.legend(loc=where, framealpha=0.9, fontsize=7.5,
+                      ncol=2 if ax is axes[1] else 1)
         fig.suptitle("Loads by size class at the end of each stage (loads/stage-NNN.csv)",
                      y=1.0)
         fig.tight_layout()
