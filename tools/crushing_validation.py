@@ -643,8 +643,9 @@ def analyse(run_dir):
                              and r["fractal_fit_decades"] >= D_MIN_DECADES)
     r["evsm_pass"] = bool(finite(r["evsm_r2"]) and r["evsm_r2"] >= EVSM_MIN_R2)
     r["warnings"] = warnings
-    context = {"rates": rates, "loads": loads, "states": states, "ncl": ncl, "fits": fits, "broken": broken, "last_psd": last_psd,
-               "d_range": d_range, "unconverged": unconverged}
+    context = {"rates": rates, "loads": loads, "states": states, "ncl": ncl, "fits": fits,
+               "broken": broken, "last_psd": last_psd, "d_range": d_range,
+               "unconverged": unconverged}
     return r, context
 
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <numeric>
 #include <stdexcept>
 #include <utility>
 #include <vector>
@@ -103,14 +104,14 @@ std::vector<SizeClassLoad> loads_by_size(const std::vector<BodyLoad>& loads,
   for (const auto& l : loads) {
     d_max = std::max(d_max, l.diameter);
   }
-  auto class_of = [&](double d) { return static_cast<int>(std::lround(3 * std::log2(d_max / d))); };
-  std::vector<std::size_t> order(loads.size());
-  for (std::size_t k = 0; k < order.size(); ++k) {
-    order[k] = k;
+  std::vector<int> class_of(loads.size());  // k of each body
+  for (std::size_t b = 0; b < loads.size(); ++b) {
+    class_of[b] = static_cast<int>(std::lround(3 * std::log2(d_max / loads[b].diameter)));
   }
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    return class_of(loads[a].diameter) < class_of(loads[b].diameter);
-  });
+  std::vector<std::size_t> order(loads.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return class_of[a] < class_of[b]; });
   auto median = [](std::vector<double>& v) {
     std::sort(v.begin(), v.end());
     const std::size_t n = v.size();
@@ -118,17 +119,17 @@ std::vector<SizeClassLoad> loads_by_size(const std::vector<BodyLoad>& loads,
   };
   std::vector<double> contacts, mean_stress, q, strength, ratio;
   for (std::size_t begin = 0; begin < order.size();) {
-    const int k = class_of(loads[order[begin]].diameter);
+    const int k = class_of[order[begin]];
     std::size_t end = begin;
     SizeClassLoad c;
     c.splits = k;
     c.diameter = d_max * std::exp2(-k / 3.0);
     contacts.clear(), mean_stress.clear(), q.clear(), strength.clear(), ratio.clear();
-    for (; end < order.size() && class_of(loads[order[end]].diameter) == k; ++end) {
+    for (; end < order.size() && class_of[order[end]] == k; ++end) {
       const BodyLoad& l = loads[order[end]];
       ++c.bodies;
       c.checked += l.checked ? 1 : 0;
-      c.overstressed += l.checked && l.q >= l.strength ? 1 : 0;
+      c.overstressed += l.checked && l.q / l.strength >= 1 ? 1 : 0;  // check_crushing's test
       c.smallest += !is_smallest.empty() && is_smallest[order[end]] ? 1 : 0;
       contacts.push_back(l.contacts);
       strength.push_back(l.strength);

@@ -11,6 +11,7 @@
 #include <bit>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 #include "crushdem/contact/contact_law.hpp"
 #include "crushdem/contact/contact_store.hpp"
@@ -200,7 +201,7 @@ void check_state(const engine::Simulation& sim, const EscapeBox& box) {
 
 void write_particle_vtu(const std::filesystem::path& path, const engine::Simulation& sim,
                         const std::vector<std::int64_t>* coordination_override,
-                        const breakage::CrushingSettings* crushing) {
+                        const std::vector<BodyLoad>* loads) {
   const std::vector<std::int64_t> coordination_of_slot =
       coordination_override != nullptr ? *coordination_override : coordination(sim);
   const auto& p = sim.particles();
@@ -263,15 +264,17 @@ void write_particle_vtu(const std::filesystem::path& path, const engine::Simulat
                      : std::vector<io::VtuArray>{radius, velocity,  angular,  id,
                                                  coord,  body,      diameter, orientation,
                                                  splits, z_smaller, z_bigger, is_smallest};
-  if (crushing != nullptr) {
+  if (loads != nullptr) {
     // Colour by q_over_strength to see which bodies the next check breaks (>= 1).
-    const std::vector<BodyLoad> loads = body_loads(sim, *crushing);
+    if (loads->size() != bodies.index.bodies) {
+      throw std::invalid_argument("write_particle_vtu: loads are not of this state's bodies");
+    }
     io::VtuArray mean_stress{"mean_stress", 1, std::vector<double>(n), {}};
     io::VtuArray q{"q", 1, std::vector<double>(n), {}};
     io::VtuArray strength{"strength", 1, std::vector<double>(n), {}};
     io::VtuArray ratio{"q_over_strength", 1, std::vector<double>(n), {}};
     for (std::size_t i = 0; i < n; ++i) {
-      const BodyLoad& l = loads[bodies.index.body_of_element[i]];
+      const BodyLoad& l = (*loads)[bodies.index.body_of_element[i]];
       mean_stress.float64[i] = l.mean_stress;
       q.float64[i] = l.q;
       strength.float64[i] = l.strength;

@@ -908,11 +908,10 @@ std::string break_row(std::uint64_t step, const BreakRecord& r) {
 // loads/stage-NNN.csv: the breakage check's view of the recorded state by size
 // class (experiment::loads_by_size, docs/breakage.md "Loads by size").
 void write_loads_by_size(const fs::path& file, const engine::Simulation& sim,
-                         const breakage::CrushingSettings& settings) {
+                         const std::vector<BodyLoad>& loads) {
   const BodyContacts bodies = body_contacts(sim);
   const auto classes =
-      loads_by_size(body_loads(sim, settings),
-                    analysis::smallest_particles(bodies.set, bodies.contacts).is_smallest);
+      loads_by_size(loads, analysis::smallest_particles(bodies.set, bodies.contacts).is_smallest);
   io::write_file_atomically(file, [&](std::ostream& out) {
     out << "splits,diameter,bodies,checked,overstressed,smallest,median_contacts,"
            "median_mean_stress,median_q,median_strength,median_ratio,p90_ratio,max_ratio\n";
@@ -1350,6 +1349,9 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     return rows;
   };
   auto record = [&](const StageState& s) {
+    // The bodies' loads as the breakage check sees them, for loads/ and the snapshot.
+    const std::vector<BodyLoad> loads =
+        config.breakage ? body_loads(*sim, *config.breakage) : std::vector<BodyLoad>{};
     io::write_file_atomically(dir / "psd" / fmt::format("stage-{:03d}.csv", s.stage), [&](std::ostream& out) {
       out << "diameter,count,percent_finer,number_larger\n";
       for (const auto& row : runner.last_psd()) {
@@ -1364,8 +1366,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       runner.clear_break_log();
       restored_breaks.clear();
       // The loads by size class at the recorded state (docs/breakage.md, "Loads by size").
-      write_loads_by_size(dir / "loads" / fmt::format("stage-{:03d}.csv", s.stage), *sim,
-                          *config.breakage);
+      write_loads_by_size(dir / "loads" / fmt::format("stage-{:03d}.csv", s.stage), *sim, loads);
     }
     states += states_row(s);
     io::write_file_atomically(dir / "states.csv", [&](std::ostream& out) { out << states; });
@@ -1378,7 +1379,7 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
     }
     const std::string stem = fmt::format("stage-{:03d}", s.stage);
     write_particle_vtu(dir / "snapshots" / (stem + ".vtu"), *sim, nullptr,
-                       config.breakage ? &*config.breakage : nullptr);
+                       config.breakage ? &loads : nullptr);
     write_membrane_vtu(dir / "snapshots" / ("membrane-" + stem + ".vtu"), *sim->membrane());
     state.particle_series.push_back({static_cast<double>(s.stage), "snapshots/" + stem + ".vtu"});
     state.membrane_series.push_back(

@@ -436,13 +436,13 @@ TEST(Crushing, BodyLoadsAndTheSnapshotGiveTheClosedFormStressAndStrength) {
   const fs::path dir = fs::temp_directory_path() / "crushdem_test_snapshot_loads";
   fs::create_directories(dir);
   const fs::path file = dir / "snapshot.vtu";
-  crushdem::experiment::write_particle_vtu(file, sim, nullptr, &settings);
+  crushdem::experiment::write_particle_vtu(file, sim, nullptr, &loads);
   const auto ratio = vtu_array<double>(file, "q_over_strength");
   ASSERT_EQ(ratio.size(), 1u);
   EXPECT_NEAR(ratio[0], 1 / 0.8, 1e-12);
   EXPECT_NEAR(vtu_array<double>(file, "q").at(0) / q, 1.0, 1e-12);
   EXPECT_NEAR(vtu_array<double>(file, "mean_stress").at(0) / (sigma / 3), 1.0, 1e-12);
-  // Without the settings, no load arrays (a run without [breakage]).
+  // Without loads, no load arrays (a run without [breakage]).
   crushdem::experiment::write_particle_vtu(file, sim);
   std::ifstream in(file, std::ios::binary);
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

@@ -21,9 +21,6 @@
 
 #include "crushdem/core/vec3.hpp"
 
-namespace crushdem::breakage {
-struct CrushingSettings;
-}
 namespace crushdem::contact {
 class ContactKernel;
 }
@@ -35,6 +32,8 @@ class ParticleStore;
 }
 
 namespace crushdem::experiment {
+
+struct BodyLoad;  // experiment/crushing.hpp
 
 struct StateDiagnostics {
   double kinetic_energy = 0;          // translational + rotational [J]
@@ -87,12 +86,12 @@ class Diagnostics {
 // then splits and the body's z_smaller, z_bigger and smallest (Z_sm <= Z_bg)
 // from the touching pair contacts).
 // coordination_override: per-slot values to write instead (the initial state's,
-// counted from overlaps before the first step). crushing: with a run's
-// [breakage] settings, also the body's load as the breakage check sees it
-// (body_loads): mean_stress and q [Pa], strength [Pa] and q_over_strength.
+// counted from overlaps before the first step). loads: the bodies' loads as
+// the breakage check sees them (body_loads of this state, body_index order), also
+// written: mean_stress and q [Pa], strength [Pa] and q_over_strength.
 void write_particle_vtu(const std::filesystem::path& path, const engine::Simulation& sim,
                         const std::vector<std::int64_t>* coordination_override = nullptr,
-                        const breakage::CrushingSettings* crushing = nullptr);
+                        const std::vector<BodyLoad>* loads = nullptr);
 
 // Throws RuntimeFault naming the particle, the step and the time if some
 // position, velocity or force is not finite or a centre has left `box`.
