@@ -109,6 +109,8 @@ void validate(const MembraneSettings& s) {
           "a finite speed > 0 [m/s]");
   require(s.relaxation > 0 && s.relaxation <= 1, "relaxation", show(s.relaxation),
           "a number in (0, 1]");
+  require(std::isfinite(s.hold_depth) && s.hold_depth >= 0, "hold_depth", show(s.hold_depth),
+          "a finite length >= 0 [m]");
 }
 
 std::string leak_message(const Leak& leak) {
@@ -576,10 +578,12 @@ void Membrane::find_contacts(const Vec3& centre, double radius, MembraneContactQ
 
 void Membrane::candidate_facets(const Vec3& centre, double radius, MembraneContactQuery& query,
                                 std::vector<std::uint32_t>& out) const {
-  collect_candidates(centre, radius, query);
+  const double hold = settings_.hold_depth;
+  const double outer = radius + hold;  // the farthest a facet that may hold the sphere can be
+  collect_candidates(centre, outer, query);
   for (const std::uint32_t t : query.candidates) {
     const Vec3 to_centre = centre - facet_centre_[t];
-    const double reach = radius + facet_radius_[t];
+    const double reach = outer + facet_radius_[t];
     if (dot(to_centre, to_centre) >= reach * reach) {
       continue;  // beyond the facet's bounding sphere
     }
@@ -587,10 +591,20 @@ void Membrane::candidate_facets(const Vec3& centre, double radius, MembraneConta
     // in the paper's cell, so its bounding sphere reaches a millimetre into the
     // sample and would list most spheres of the outer shell for every step.
     const TriangleNodes& tri = triangles_[t];
-    const geometry::TriangleClosestPoint q =
-        geometry::closest_point_on_triangle(centre, nodes_[tri[0]], nodes_[tri[1]], nodes_[tri[2]]);
+    const Vec3& a = nodes_[tri[0]];
+    const Vec3& b = nodes_[tri[1]];
+    const Vec3& c = nodes_[tri[2]];
+    const geometry::TriangleClosestPoint q = geometry::closest_point_on_triangle(centre, a, b, c);
     if (q.distance_squared < radius * radius) {
       out.push_back(t);
+    } else if (hold > 0 && q.distance_squared < outer * outer) {
+      // A facet that may hold the sphere before the list is rebuilt: the centre
+      // beyond its plane then, so less than the margin (< radius) inside it now.
+      const Vec3 n = cross(b - a, c - a);
+      const double height = dot(centre - a, n);
+      if (height > 0 || height * height < radius * radius * dot(n, n)) {
+        out.push_back(t);
+      }
     }
   }
 }
@@ -663,9 +677,17 @@ void Membrane::contacts_among(const Vec3& centre, double radius, std::span<const
   if (std::sqrt(centre.x * centre.x + centre.y * centre.y) + radius * (1 + 1e-9) < nearest) {
     return;
   }
+  // Holding (see the header): the nearest facet whose plane the centre is
+  // beyond, within radius + hold_depth, in case no facet touches the sphere.
+  const double hold = settings_.hold_depth;
+  const double outer = radius + hold;
+  double hold_distance2 = outer * outer;
+  std::uint32_t hold_facet = 0;
+  geometry::TriangleClosestPoint hold_point;
+  bool may_hold = false;
   for (std::uint32_t t : facets) {
     const Vec3 to_centre = centre - facet_centre_[t];
-    const double reach = radius + facet_radius_[t];
+    const double reach = outer + facet_radius_[t];
     if (dot(to_centre, to_centre) >= reach * reach) {
       continue;  // beyond the facet's bounding sphere
     }
@@ -683,36 +705,62 @@ void Membrane::contacts_among(const Vec3& centre, double radius, std::span<const
     }
     const geometry::TriangleClosestPoint q = geometry::closest_point_on_triangle(centre, a, b, c);
     if (q.distance_squared >= radius * radius) {
+      // Ties (a shared edge or node): the lowest-numbered facet, whatever the
+      // order of the list.
+      if (hold > 0 && height > 0 &&
+          (q.distance_squared < hold_distance2 ||
+           (may_hold && q.distance_squared == hold_distance2 && t < hold_facet))) {
+        hold_distance2 = q.distance_squared;
+        hold_facet = t;
+        hold_point = q;
+        may_hold = true;
+      }
       continue;
     }
-    const Vec3 outward = geometry::triangle_normal(a, b, c);
-    const double distance = std::sqrt(q.distance_squared);
-    MembraneContact contact;
-    contact.triangle = t;
-    contact.feature = q.feature;
-    contact.weights = q.weights;
-    contact.point = q.point;
-    if (q.feature == geometry::TriangleFeature::face) {
-      // One-sided: the facet pushes inwards, also a centre that went through it.
-      contact.centre_outside = dot(centre - q.point, outward) > 0;
-      contact.normal = -outward;
-      contact.overlap = contact.centre_outside ? radius + distance : radius - distance;
-    } else if (distance > 0) {
-      // An edge or a vertex pushes along the line from its closest point to
-      // the centre; a centre that went through (beyond the facet's plane: the
-      // facets around a feature of the membrane are nearly coplanar, so no
-      // inside centre is) is pushed back in along that line, not further out.
-      contact.centre_outside = dot(centre - q.point, outward) > 0;
-      const Vec3 away = (centre - q.point) * (1.0 / distance);
-      contact.normal = contact.centre_outside ? -away : away;
-      contact.overlap = contact.centre_outside ? radius + distance : radius - distance;
-    } else {
-      contact.normal = -outward;
-      contact.overlap = radius;
-    }
-    query.contacts.push_back(contact);
+    query.contacts.push_back(facet_contact(t, q, centre, radius));
   }
+  if (query.contacts.empty() && may_hold && centre.z > z_lo_ && centre.z < z_hi_) {
+    const double limit = surface_radius(angle_of(centre.x, centre.y), centre.z);
+    if (axis_distance(centre) > limit) {  // false for NaN: an unresolved ray is check_leaks'
+      query.contacts.push_back(facet_contact(hold_facet, hold_point, centre, radius));
+    }
+    return;
+  }
+  remove_duplicate_contacts(query);
+}
 
+MembraneContact Membrane::facet_contact(std::uint32_t t, const geometry::TriangleClosestPoint& q,
+                                        const Vec3& centre, double radius) const {
+  const TriangleNodes& tri = triangles_[t];
+  const Vec3 outward = geometry::triangle_normal(nodes_[tri[0]], nodes_[tri[1]], nodes_[tri[2]]);
+  const double distance = std::sqrt(q.distance_squared);
+  MembraneContact contact;
+  contact.triangle = t;
+  contact.feature = q.feature;
+  contact.weights = q.weights;
+  contact.point = q.point;
+  if (q.feature == geometry::TriangleFeature::face) {
+    // One-sided: the facet pushes inwards, also a centre that went through it.
+    contact.centre_outside = dot(centre - q.point, outward) > 0;
+    contact.normal = -outward;
+    contact.overlap = contact.centre_outside ? radius + distance : radius - distance;
+  } else if (distance > 0) {
+    // An edge or a vertex pushes along the line from its closest point to
+    // the centre; a centre that went through (beyond the facet's plane: the
+    // facets around a feature of the membrane are nearly coplanar, so no
+    // inside centre is) is pushed back in along that line, not further out.
+    contact.centre_outside = dot(centre - q.point, outward) > 0;
+    const Vec3 away = (centre - q.point) * (1.0 / distance);
+    contact.normal = contact.centre_outside ? -away : away;
+    contact.overlap = contact.centre_outside ? radius + distance : radius - distance;
+  } else {
+    contact.normal = -outward;
+    contact.overlap = radius;
+  }
+  return contact;
+}
+
+void Membrane::remove_duplicate_contacts(MembraneContactQuery& query) const {
   // Duplicates: a sphere over a shared edge or vertex is reported by every facet
   // around it. Face contacts are kept; an edge contact is dropped if a facet
   // with a face contact has that edge, or the same edge was kept already; a
@@ -823,7 +871,7 @@ std::vector<Leak> Membrane::find_leaks(std::span<const double> x, std::span<cons
       leak.limit = surface_radius(angle_of(c.x, c.y), c.z);
       if (std::isnan(leak.limit)) {
         leak.kind = LeakKind::unresolved;
-      } else if (!(rho > leak.limit + d)) {
+      } else if (!(rho > leak.limit + d + (slack.empty() ? 0.0 : settings_.hold_depth))) {
         continue;
       }
     }

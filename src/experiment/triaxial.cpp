@@ -126,6 +126,11 @@ engine::SimulationSettings cell_simulation(const io::RunConfig& config, double f
   c.membrane.confining_pressure = first_stress;
   c.membrane.max_speed = t.membrane_max_speed;
   c.membrane.relaxation = t.membrane_relaxation;
+  // A quarter of a facet's width unless given: deep enough for the fines a coarse
+  // grain squeezes through (docs/membrane.md, "Holding fines"), and a centre that
+  // deep is still unambiguously over its nearest facet.
+  c.membrane.hold_depth =
+      t.membrane_hold_depth.value_or(0.25 * 2 * std::numbers::pi * t.radius / t.n_around);
   c.membrane.source = config.source.string() + " [cell]";
   c.bottom_wall = 0;
   c.top_wall = 1;

@@ -511,9 +511,10 @@ std::vector<double> number_list(const Section& s, const std::string& key, const 
 void read_triaxial(const toml::table& root, const std::string& file, RunConfig& c) {
   TriaxialSettings t;
   {
-    const Section s(*root.get("cell")->as_table(), "cell", file,
-                    {"radius", "height", "n_around", "n_rings", "membrane_max_speed",
-                     "platen_max_speed", "membrane_relaxation", "platen_relaxation"});
+    const Section s(
+        *root.get("cell")->as_table(), "cell", file,
+        {"radius", "height", "n_around", "n_rings", "membrane_max_speed", "platen_max_speed",
+         "membrane_relaxation", "platen_relaxation", "membrane_hold_depth"});
     auto need = [&](const char* key, const char* allowed) {
       auto v = s.number(key, allowed, positive);
       if (!v) {
@@ -536,6 +537,8 @@ void read_triaxial(const toml::table& root, const std::string& file, RunConfig& 
     const auto fraction = [](double v) { return v > 0 && v <= 1; };
     s.number_into(t.membrane_relaxation, "membrane_relaxation", "a fraction in (0, 1]", fraction);
     s.number_into(t.platen_relaxation, "platen_relaxation", "a fraction in (0, 1]", fraction);
+    t.membrane_hold_depth = s.number("membrane_hold_depth", "a finite length >= 0 [m]",
+                                     [](double v) { return std::isfinite(v) && v >= 0; });
   }
   {
     const toml::table* sample = sub_table(root, "sample", file);
@@ -866,6 +869,11 @@ std::uint64_t physics_hash(const RunConfig& c) {
         t.membrane_relaxation, t.platen_relaxation, t.count, t.d_min, t.d_max,
         t.preparation_friction, t.unbalanced_force_ratio, t.servo_error, t.inertial_number,
         t.kinetic_energy_ratio, t.check_interval, t.max_steps);
+    if (t.membrane_hold_depth) {
+      // Only when given: the default holds only spheres that would have leaked
+      // (a fault), so checkpoints from before the key resume.
+      text += fmt::format(" hold={:a}", *t.membrane_hold_depth);
+    }
     for (const auto& shape : t.shapes) {
       text += " sample_shape=" + shape.filename().string();
     }

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <random>
@@ -717,6 +718,147 @@ TEST(Membrane, ALeakIsACentreBeyondTheCellByMoreThanItsSlack) {
   EXPECT_EQ(leaks[2].kind, LeakKind::below_bottom_platen);
 }
 
+TEST(Membrane, ACentreThroughByMoreThanItsRadiusIsHeldByItsNearestFacet) {
+  // A fine fragment squeezed through by a coarse grain: its centre is 5 radii
+  // beyond the facet, so it touches none. Without a hold depth nothing pushes
+  // it (and check_leaks faults); with 1 mm the facet it went through pushes it
+  // back in, one-sided, with overlap radius + distance.
+  MembraneSettings held = cell(16, 9);
+  held.hold_depth = 1e-3;
+  const Membrane m0(cell(16, 9));
+  const Membrane m(held);
+  const std::uint32_t t = 2 * (3 * 16 + 5);
+  const auto& tri = m.triangles()[t];
+  const Vec3 point = m.nodes()[tri[0]] * 0.3 + m.nodes()[tri[1]] * 0.3 + m.nodes()[tri[2]] * 0.4;
+  const Vec3 n = m.facet_normal(t);
+  const double r = 2e-5;
+  const Vec3 through = point + n * (5 * r);
+  MembraneContactQuery query;
+  m0.find_contacts(through, r, query);
+  EXPECT_TRUE(query.contacts.empty());
+  m.find_contacts(through, r, query);
+  ASSERT_EQ(query.contacts.size(), 1u);
+  const MembraneContact& c = query.contacts[0];
+  EXPECT_EQ(c.triangle, t);
+  EXPECT_EQ(c.feature, geometry::TriangleFeature::face);
+  EXPECT_TRUE(c.centre_outside);
+  EXPECT_NEAR(c.overlap, 6 * r, 1e-15);
+  EXPECT_LT(norm(c.normal + n), 1e-12);
+  EXPECT_NEAR(c.weights[2], 0.4, 1e-12);
+  // The Verlet list of facets (radius plus a margin) lists it only with the hold.
+  std::vector<std::uint32_t> facets;
+  m0.candidate_facets(through, r + 1e-5, query, facets);
+  EXPECT_TRUE(std::find(facets.begin(), facets.end(), t) == facets.end());
+  m.candidate_facets(through, r + 1e-5, query, facets);
+  EXPECT_TRUE(std::find(facets.begin(), facets.end(), t) != facets.end());
+  m.contacts_among(through, r, facets, query);
+  ASSERT_EQ(query.contacts.size(), 1u);
+  EXPECT_EQ(query.contacts[0].overlap, c.overlap);
+  // The same centre inside (5 radii in) touches nothing, held or not.
+  m.find_contacts(point - n * (5 * r), r, query);
+  EXPECT_TRUE(query.contacts.empty());
+  // Beyond radius + hold depth: not held, a leak.
+  const Vec3 gone = point + n * (r + 1.1e-3);
+  m.find_contacts(gone, r, query);
+  EXPECT_TRUE(query.contacts.empty());
+  // The leak check with radius slack counts the hold depth on the membrane only
+  // (the platens push a centre at any depth: their slack stays the radius).
+  const std::vector<double> x = {through.x, gone.x, 0.001};
+  const std::vector<double> y = {through.y, gone.y, 0.0};
+  const std::vector<double> z = {through.z, gone.z, m.z_hi() + 5 * r};
+  const std::vector<double> slack(3, r);
+  const std::vector<Leak> strict = m0.find_leaks(x, y, z, slack);
+  ASSERT_EQ(strict.size(), 3u);
+  const std::vector<Leak> leaks = m.find_leaks(x, y, z, slack);
+  ASSERT_EQ(leaks.size(), 2u);
+  EXPECT_EQ(leaks[0].particle, 1u);
+  EXPECT_EQ(leaks[0].kind, LeakKind::outside_membrane);
+  EXPECT_EQ(leaks[1].particle, 2u);
+  EXPECT_EQ(leaks[1].kind, LeakKind::above_top_platen);
+}
+
+TEST(Membrane, HoldingChangesNoContactAndPushesOnlyCentresOutsideTheSurface) {
+  // A bumpy membrane (nodes moved radially by up to 10 % of R): a centre in a
+  // bulge can be beyond a tilted facet's plane and still inside the cell; the
+  // hold must not push it. Every contact of a sphere that touches a facet is
+  // the same with and without the hold.
+  MembraneSettings held = cell(16, 9);
+  held.hold_depth = 1e-3;
+  Membrane m0(cell(16, 9));
+  Membrane m(held);
+  const std::vector<Vec3> bumpy = radially_displaced(m0, 0.1, 5);
+  set_nodes(m0, bumpy);
+  set_nodes(m, bumpy);
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<double> angle(0, 2 * pi);
+  std::uniform_real_distribution<double> height(m.z_lo() + 1e-4, m.z_hi() - 1e-4);
+  std::uniform_real_distribution<double> offset(-1.5e-3, 1.5e-3);
+  std::uniform_real_distribution<double> size(1e-5, 2e-4);
+  MembraneContactQuery with_hold;
+  MembraneContactQuery without;
+  int same = 0;
+  int held_count = 0;
+  int beyond_a_plane_inside = 0;  // the bulge case: no push
+  for (int s = 0; s < 20000; ++s) {
+    const double theta = angle(rng);
+    const double zc = height(rng);
+    const double rho = m.surface_radius(theta, zc) + offset(rng);
+    const Vec3 c{rho * std::cos(theta), rho * std::sin(theta), zc};
+    const double r = size(rng);
+    m0.find_contacts(c, r, without);
+    m.find_contacts(c, r, with_hold);
+    if (!without.contacts.empty()) {
+      ASSERT_EQ(with_hold.contacts.size(), without.contacts.size());
+      for (std::size_t k = 0; k < without.contacts.size(); ++k) {
+        EXPECT_EQ(with_hold.contacts[k].triangle, without.contacts[k].triangle);
+        EXPECT_EQ(with_hold.contacts[k].overlap, without.contacts[k].overlap);
+      }
+      ++same;
+      continue;
+    }
+    // The nearest facet whose plane the centre is beyond, by brute force.
+    double nearest = std::numeric_limits<double>::infinity();
+    std::uint32_t facet = 0;
+    for (std::size_t k = 0; k < m.triangles().size(); ++k) {
+      const auto& tri = m.triangles()[k];
+      const Vec3& a = m.nodes()[tri[0]];
+      const Vec3& b = m.nodes()[tri[1]];
+      const Vec3& cc = m.nodes()[tri[2]];
+      if (dot(c - a, cross(b - a, cc - a)) <= 0) {
+        continue;
+      }
+      const double d = std::sqrt(geometry::closest_point_on_triangle(c, a, b, cc).distance_squared);
+      if (d < nearest) {
+        nearest = d;
+        facet = static_cast<std::uint32_t>(k);
+      }
+    }
+    const bool outside = outside_brute_force(m, c);
+    if (outside && nearest < r + 1e-3) {
+      ASSERT_EQ(with_hold.contacts.size(), 1u) << "s = " << s;
+      const MembraneContact& h = with_hold.contacts[0];
+      // The nearest facet (or one as near, at a shared edge or node).
+      EXPECT_TRUE(h.triangle == facet ||
+                  std::abs(std::sqrt(geometry::closest_point_on_triangle(
+                                         c, m.nodes()[m.triangles()[h.triangle][0]],
+                                         m.nodes()[m.triangles()[h.triangle][1]],
+                                         m.nodes()[m.triangles()[h.triangle][2]])
+                                         .distance_squared) -
+                           nearest) < 1e-15);
+      EXPECT_TRUE(h.centre_outside);
+      EXPECT_NEAR(h.overlap, r + nearest, 1e-12);
+      EXPECT_LT(dot(h.normal, Vec3{c.x / rho, c.y / rho, 0}), 0.0);  // inwards
+      ++held_count;
+    } else {
+      EXPECT_TRUE(with_hold.contacts.empty()) << "s = " << s;
+      beyond_a_plane_inside += !outside && nearest < r + 1e-3 ? 1 : 0;
+    }
+  }
+  EXPECT_GT(same, 500);
+  EXPECT_GT(held_count, 3000);
+  EXPECT_GT(beyond_a_plane_inside, 50);
+}
+
 TEST(Membrane, LeakDetectionAgreesWithBruteForceOnADeformedMembrane) {
   Membrane m(cell(16, 9));
   set_nodes(m, radially_displaced(m, 0.1, 5));
@@ -916,6 +1058,12 @@ TEST(Membrane, InvalidSettingsAreInputErrors) {
   s = cell();
   s.relaxation = 1.5;
   expect_input_error(s, "relaxation");
+  s = cell();
+  s.hold_depth = -1e-4;
+  expect_input_error(s, "hold_depth");
+  s = cell();
+  s.hold_depth = std::numeric_limits<double>::infinity();
+  expect_input_error(s, "hold_depth");
   Membrane m(cell());
   EXPECT_THROW(m.set_confining_pressure(0), InputError);
   m.set_confining_pressure(2e5);

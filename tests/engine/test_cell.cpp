@@ -131,6 +131,38 @@ TEST(Cell, ASphereShotThroughTheMembraneIsALeakAndOneThatGrazesItIsNot) {
   }
 }
 
+TEST(Cell, AFineSqueezedThroughTheMembraneIsHeldWithAHoldDepthAndLeaksWithout) {
+  // A fine (r = d / 20) whose centre is 3 r past the facets' chord, as a coarse
+  // grain squeezes one through: it touches no facet. Without a hold depth the
+  // next leak check faults; with a quarter of a facet's width (the run
+  // config's default) the facet it went through pushes it back in.
+  const double r = 0.05 * d;
+  const double chord = radius * std::cos(std::numbers::pi / 24);
+  auto run = [&](double hold) {
+    auto s = cell_settings(1e5);
+    s.cell->membrane.hold_depth = hold;
+    ParticleStore p;
+    p.add({.x = chord - 2 * r, .y = 0, .z = 0.5 * height, .radius = r, .density = 2650});
+    Simulation sim(s, std::move(p));
+    sim.run(99);  // the engine checks for leaks after every 100th step
+    sim.particles().x[0] = chord + 3 * r;
+    sim.run(1);
+    return sim;
+  };
+  try {
+    run(0.0);
+    ADD_FAILURE() << "no leak reported";
+  } catch (const crushdem::RuntimeFault& e) {
+    EXPECT_NE(std::string(e.what()).find("leaked through the membrane"), std::string::npos)
+        << e.what();
+  }
+  const double facet_width = 2 * std::numbers::pi * radius / 24;
+  Simulation sim = run(0.25 * facet_width);
+  ASSERT_EQ(sim.cell_state().membrane_contacts, 1u);
+  EXPECT_NO_THROW(sim.run(400));
+  EXPECT_LT(sim.particles().x[0], chord);  // back inside
+}
+
 // A body pressed into the membrane (its centre 0.3 r past the facets' chord, as above)
 // breaks like any other: its fragments, 0.79 r across and as far out, still touch the
 // membrane and are pushed back in (check_leaks' rule, the fragment's radius as slack). A

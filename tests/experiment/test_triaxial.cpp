@@ -199,6 +199,10 @@ TEST(Triaxial, BadConfigsAreRefusedBeforeAnyWork) {
                return t;
              }(),
              {"cell.n_around", "4", ">= 8"});
+  expect_bad("hold",
+             config("start_stress = 1e5\nend_stress = 1e6\nstages = 2\n", 0.5, 0.2,
+                    "membrane_hold_depth = -1e-3\n"),
+             {"cell.membrane_hold_depth", "-0.001", "a finite length >= 0 [m]"});
   expect_bad("order", config("start_stress = 1e6\nend_stress = 1e5\nstages = 2\n"),
              {"protocol.end_stress", "above start_stress"});
   expect_bad("unknown", config("start_stress = 1e5\nend_stress = 1e6\nstages = 2\nspeed = 3\n"),
@@ -372,6 +376,9 @@ TEST(Triaxial, RefusesACheckpointOfOtherPhysics) {
       changed("preparation_friction = 0.1", "preparation_friction = 0.2"),  // [sample]
       changed("stresses = [1e5]", "stresses = [1e5, 2e5]"),                 // [protocol]
       changed("n_rings = 11", "n_rings = 13"),                              // [cell]
+      // A hold depth given (only the default, which holds only what would have
+      // leaked, is left out of the physics)
+      changed("n_rings = 11", "n_rings = 11\nmembrane_hold_depth = 1e-4"),
   };
   for (std::size_t k = 0; k < others.size(); ++k) {
     const fs::path other = dir / ("other_" + std::to_string(k));

@@ -45,6 +45,17 @@
 // The interior rings follow the platens affinely in z (a uniform axial stretch
 // of the membrane), so the mesh stays regular through large axial strains.
 //
+// Holding. A facet's contact is one-sided: a centre beyond its plane is pushed
+// back in with overlap radius + distance. A sphere whose centre went through
+// by more than its radius touches no facet; with hold_depth h > 0 the nearest
+// facet whose plane it is beyond, if within radius + h, still pushes it back in
+// the same way, provided the centre is outside the surface along its ray from
+// the axis (surface_radius: a centre in a bulge, beyond a tilted neighbour's
+// plane but inside the cell, gets no push). Only when no facet touches the
+// sphere, so nothing changes for a sphere that does. It keeps fine fragments
+// squeezed through the membrane by coarse grains in the cell
+// (docs/membrane.md, "Holding fines").
+//
 // Leaks. A sphere has leaked when its centre is below/above the platens or
 // farther from the axis than the membrane in its direction (the surface radius
 // along the horizontal ray from the axis through the centre). A bin grid in
@@ -72,6 +83,10 @@ struct MembraneSettings {
   double max_speed = 0;                      // [m/s] cap v_max on every node's speed, > 0
   double relaxation = 0.5;                   // [-] alpha: fraction of a node's force imbalance
                                              //     closed per step, in (0, 1]
+  double hold_depth = 0;                     // [m] >= 0: how far beyond the surface, past its own
+                                             //     radius, a sphere's centre is still pushed back
+                                             //     in (see "Holding" above); 0: only while the
+                                             //     sphere touches a facet
   std::string source = "membrane settings";  // [-] named by InputError (config file/section)
 };
 
@@ -199,6 +214,7 @@ class Membrane {
   // Distance from the axis of the surface along the horizontal ray at angle
   // theta [rad] and height z [m]; NaN where no facet is hit.
   [[nodiscard]] double surface_radius(double theta, double z) const;
+  [[nodiscard]] double hold_depth() const { return settings_.hold_depth; }  // [m]
 
   // --- forces -------------------------------------------------------------
   // Confining pressure on the nodes [N]: -p S_t / 3 from each facet.
@@ -217,7 +233,9 @@ class Membrane {
   // candidate_facets appends to `out` every facet with a point nearer than
   // `radius` to the centre (with radius = the sphere's radius plus a margin,
   // a superset of the facets the sphere overlaps while neither moves more
-  // than the margin);
+  // than the margin), and with hold_depth h > 0 also every facet within
+  // radius + h whose plane the centre is less than `radius` inside of (the
+  // facets that may hold it);
   // contacts_among finds the contacts among the given facets only, with the
   // same results and order as find_contacts when they include every facet
   // the sphere overlaps.
@@ -231,9 +249,10 @@ class Membrane {
   [[nodiscard]] std::vector<Leak> find_leaks(std::span<const double> x, std::span<const double> y,
                                              std::span<const double> z) const;
   // The same, a sphere counted only when its centre is beyond the cell's
-  // surface by more than its slack [m] (the engine gives each sphere's radius:
-  // a centre that went through by less still touches the membrane or the
-  // platen, whose one-sided contacts push it back in).
+  // surface by more than its slack [m], beyond the membrane by more than its
+  // slack + hold_depth (the engine gives each sphere's radius: a centre that
+  // went through by less still touches the membrane or the platen, or is held
+  // by the membrane, and the one-sided contacts push it back in).
   [[nodiscard]] std::vector<Leak> find_leaks(std::span<const double> x, std::span<const double> y,
                                              std::span<const double> z,
                                              std::span<const double> slack) const;
@@ -295,6 +314,12 @@ class Membrane {
   std::vector<std::uint32_t> bin_triangles_;
   std::vector<double> bin_min_radius_;  // [m] lower bound on the axis distance of its facets
   void collect_candidates(const Vec3& centre, double radius, MembraneContactQuery& query) const;
+  // contacts_among's halves: the contact of a sphere with facet t at its closest
+  // point q (one-sided), and the removal of the duplicates on shared features.
+  [[nodiscard]] MembraneContact facet_contact(std::uint32_t t,
+                                              const geometry::TriangleClosestPoint& q,
+                                              const Vec3& centre, double radius) const;
+  void remove_duplicate_contacts(MembraneContactQuery& query) const;
   double inner_radius_bound_ = 0;       // [m] min of bin_min_radius_: nearer spheres are inside
   std::vector<double> row_min_radius_;  // [m] the same per row of bins (z band)
   double lookup_z_lo_ = 0;              // [m] bottom of the bin grid (z_lo at the rebuild)
