@@ -853,7 +853,10 @@ std::vector<Leak> Membrane::find_leaks(std::span<const double> x, std::span<cons
   for (std::size_t i = 0; i < x.size(); ++i) {
     const Vec3 c{x[i], y[i], z[i]};
     const double rho = axis_distance(c);
-    const double d = slack.empty() ? 0.0 : slack[i];
+    // The cell holds a centre to its slack plus the hold depth beyond any
+    // surface: the membrane by Holding, a platen (a plane that pushes a centre at
+    // any depth) anyway.
+    const double d = slack.empty() ? 0.0 : slack[i] + settings_.hold_depth;
     Leak leak{i, LeakKind::outside_membrane, c, rho, not_a_number};
     if (!std::isfinite(c.x) || !std::isfinite(c.y) || !std::isfinite(c.z)) {
       leak.kind = LeakKind::not_finite;
@@ -871,7 +874,7 @@ std::vector<Leak> Membrane::find_leaks(std::span<const double> x, std::span<cons
       leak.limit = surface_radius(angle_of(c.x, c.y), c.z);
       if (std::isnan(leak.limit)) {
         leak.kind = LeakKind::unresolved;
-      } else if (!(rho > leak.limit + d + (slack.empty() ? 0.0 : settings_.hold_depth))) {
+      } else if (!(rho > leak.limit + d)) {
         continue;
       }
     }

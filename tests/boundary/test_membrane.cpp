@@ -761,19 +761,19 @@ TEST(Membrane, ACentreThroughByMoreThanItsRadiusIsHeldByItsNearestFacet) {
   const Vec3 gone = point + n * (r + 1.1e-3);
   m.find_contacts(gone, r, query);
   EXPECT_TRUE(query.contacts.empty());
-  // The leak check with radius slack counts the hold depth on the membrane only
-  // (the platens push a centre at any depth: their slack stays the radius).
-  const std::vector<double> x = {through.x, gone.x, 0.001};
-  const std::vector<double> y = {through.y, gone.y, 0.0};
-  const std::vector<double> z = {through.z, gone.z, m.z_hi() + 5 * r};
-  const std::vector<double> slack(3, r);
+  // The leak check with radius slack adds the hold depth, beyond the membrane
+  // and beyond a platen (a plane that pushes a centre at any depth).
+  const std::vector<double> x = {through.x, gone.x, 0.001, 0.001};
+  const std::vector<double> y = {through.y, gone.y, 0.0, 0.0};
+  const std::vector<double> z = {through.z, gone.z, m.z_lo() - 5 * r, m.z_hi() + r + 1.1e-3};
+  const std::vector<double> slack(x.size(), r);
   const std::vector<Leak> strict = m0.find_leaks(x, y, z, slack);
-  ASSERT_EQ(strict.size(), 3u);
+  ASSERT_EQ(strict.size(), 4u);
   const std::vector<Leak> leaks = m.find_leaks(x, y, z, slack);
   ASSERT_EQ(leaks.size(), 2u);
   EXPECT_EQ(leaks[0].particle, 1u);
   EXPECT_EQ(leaks[0].kind, LeakKind::outside_membrane);
-  EXPECT_EQ(leaks[1].particle, 2u);
+  EXPECT_EQ(leaks[1].particle, 3u);
   EXPECT_EQ(leaks[1].kind, LeakKind::above_top_platen);
 }
 

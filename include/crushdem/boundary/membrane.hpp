@@ -249,10 +249,10 @@ class Membrane {
   [[nodiscard]] std::vector<Leak> find_leaks(std::span<const double> x, std::span<const double> y,
                                              std::span<const double> z) const;
   // The same, a sphere counted only when its centre is beyond the cell's
-  // surface by more than its slack [m], beyond the membrane by more than its
-  // slack + hold_depth (the engine gives each sphere's radius: a centre that
-  // went through by less still touches the membrane or the platen, or is held
-  // by the membrane, and the one-sided contacts push it back in).
+  // surface (membrane or platen) by more than its slack + hold_depth [m] (the
+  // engine gives each sphere's radius: a centre that went through by less still
+  // touches the membrane or the platen, or is held by the membrane, and the
+  // one-sided contacts push it back in; a platen pushes at any depth).
   [[nodiscard]] std::vector<Leak> find_leaks(std::span<const double> x, std::span<const double> y,
                                              std::span<const double> z,
                                              std::span<const double> slack) const;
