@@ -487,12 +487,11 @@ std::size_t Membrane::bin_of(double theta, double z) const {
 
 // Moller-Trumbore: distance along the horizontal ray from (0, 0, z) at angle
 // theta to facet t, or NaN if the ray misses it.
-double Membrane::ray_hit(std::size_t t, double theta, double z) const {
+double Membrane::ray_hit(std::size_t t, const Vec3& dir, double z) const {
   const TriangleNodes& tri = triangles_[t];
   const Vec3& a = nodes_[tri[0]];
   const Vec3 e1 = nodes_[tri[1]] - a;
   const Vec3 e2 = nodes_[tri[2]] - a;
-  const Vec3 dir{std::cos(theta), std::sin(theta), 0};
   const Vec3 pvec = cross(dir, e2);
   const double det = dot(e1, pvec);
   if (std::abs(det) <= 1e-14 * norm(e1) * norm(e2)) {
@@ -516,16 +515,17 @@ double Membrane::ray_hit(std::size_t t, double theta, double z) const {
 double Membrane::surface_radius(double theta, double z) const {
   theta -= two_pi * std::floor(theta / two_pi);
   const std::size_t bin = bin_of(theta, z);
+  const Vec3 dir{std::cos(theta), std::sin(theta), 0};
   double best = not_a_number;
   for (std::uint32_t k = bin_offsets_[bin]; k < bin_offsets_[bin + 1]; ++k) {
-    const double hit = ray_hit(bin_triangles_[k], theta, z);
+    const double hit = ray_hit(bin_triangles_[k], dir, z);
     if (!std::isnan(hit) && !(hit <= best)) {
       best = hit;
     }
   }
   if (std::isnan(best)) {  // a folded membrane: try every facet
     for (std::size_t t = 0; t < triangles_.size(); ++t) {
-      const double hit = ray_hit(t, theta, z);
+      const double hit = ray_hit(t, dir, z);
       if (!std::isnan(hit) && !(hit <= best)) {
         best = hit;
       }
@@ -572,12 +572,16 @@ double Membrane::particle_stress(std::span<const FacetLoad> loads) const {
 
 void Membrane::find_contacts(const Vec3& centre, double radius, MembraneContactQuery& query) const {
   query.contacts.clear();
-  collect_candidates(centre, radius, query);
+  collect_candidates(centre, radius + settings_.hold_depth, query);
   contacts_among(centre, radius, query.candidates, query);
 }
 
 void Membrane::candidate_facets(const Vec3& centre, double radius, MembraneContactQuery& query,
-                                std::vector<std::uint32_t>& out) const {
+                                std::vector<std::uint32_t>& out, double margin,
+                                std::vector<std::uint32_t>* hold_out) const {
+  if (!(margin >= 0) || margin > radius) {
+    margin = radius;
+  }
   const double hold = settings_.hold_depth;
   const double outer = radius + hold;  // the farthest a facet that may hold the sphere can be
   collect_candidates(centre, outer, query);
@@ -595,15 +599,19 @@ void Membrane::candidate_facets(const Vec3& centre, double radius, MembraneConta
     const Vec3& b = nodes_[tri[1]];
     const Vec3& c = nodes_[tri[2]];
     const geometry::TriangleClosestPoint q = geometry::closest_point_on_triangle(centre, a, b, c);
-    if (q.distance_squared < radius * radius) {
+    const bool touches = q.distance_squared < radius * radius;
+    if (touches) {
       out.push_back(t);
-    } else if (hold > 0 && q.distance_squared < outer * outer) {
+    }
+    if (hold > 0 && q.distance_squared < outer * outer && (hold_out != nullptr || !touches)) {
       // A facet that may hold the sphere before the list is rebuilt: the centre
-      // beyond its plane then, so less than the margin (< radius) inside it now.
+      // beyond its plane then, so less than the margin inside it now. With
+      // hold_out it goes there even if it is in `out`: contacts_among looks for
+      // the hold in hold_out only.
       const Vec3 n = cross(b - a, c - a);
       const double height = dot(centre - a, n);
-      if (height > 0 || height * height < radius * radius * dot(n, n)) {
-        out.push_back(t);
+      if (height > 0 || height * height < margin * margin * dot(n, n)) {
+        (hold_out != nullptr ? *hold_out : out).push_back(t);
       }
     }
   }
@@ -664,73 +672,10 @@ void Membrane::collect_candidates(const Vec3& centre, double radius, MembraneCon
   }
 }
 
-void Membrane::contacts_among(const Vec3& centre, double radius, std::span<const std::uint32_t> facets,
-                              MembraneContactQuery& query) const {
-  query.contacts.clear();
-  // Most spheres near the membrane do not touch it: if the sphere's farthest point
-  // from the axis is nearer than every facet, none can touch it. Exact (the margin
-  // of 1e-9 r only keeps rounding from deciding).
-  double nearest = std::numeric_limits<double>::infinity();
-  for (std::uint32_t t : facets) {
-    nearest = std::min(nearest, facet_axis_distance_[t]);
-  }
-  if (std::sqrt(centre.x * centre.x + centre.y * centre.y) + radius * (1 + 1e-9) < nearest) {
-    return;
-  }
-  // Holding (see the header): the nearest facet whose plane the centre is
-  // beyond, within radius + hold_depth, in case no facet touches the sphere.
-  const double hold = settings_.hold_depth;
-  const double outer = radius + hold;
-  double hold_distance2 = outer * outer;
-  std::uint32_t hold_facet = 0;
-  geometry::TriangleClosestPoint hold_point;
-  bool may_hold = false;
-  for (std::uint32_t t : facets) {
-    const Vec3 to_centre = centre - facet_centre_[t];
-    const double reach = outer + facet_radius_[t];
-    if (dot(to_centre, to_centre) >= reach * reach) {
-      continue;  // beyond the facet's bounding sphere
-    }
-    const TriangleNodes& tri = triangles_[t];
-    const Vec3& a = nodes_[tri[0]];
-    const Vec3& b = nodes_[tri[1]];
-    const Vec3& c = nodes_[tri[2]];
-    // Inside and farther than the radius from the facet's plane: no contact
-    // (the distance to the triangle is at least that to its plane). Exact,
-    // and it spares most closest-point searches.
-    const Vec3 n = cross(b - a, c - a);  // outward, |n| = twice the area
-    const double height = dot(centre - a, n);
-    if (height < 0 && height * height >= radius * radius * dot(n, n)) {
-      continue;
-    }
-    const geometry::TriangleClosestPoint q = geometry::closest_point_on_triangle(centre, a, b, c);
-    if (q.distance_squared >= radius * radius) {
-      // Ties (a shared edge or node): the lowest-numbered facet, whatever the
-      // order of the list.
-      if (hold > 0 && height > 0 &&
-          (q.distance_squared < hold_distance2 ||
-           (may_hold && q.distance_squared == hold_distance2 && t < hold_facet))) {
-        hold_distance2 = q.distance_squared;
-        hold_facet = t;
-        hold_point = q;
-        may_hold = true;
-      }
-      continue;
-    }
-    query.contacts.push_back(facet_contact(t, q, centre, radius));
-  }
-  if (query.contacts.empty() && may_hold && centre.z > z_lo_ && centre.z < z_hi_) {
-    const double limit = surface_radius(angle_of(centre.x, centre.y), centre.z);
-    if (axis_distance(centre) > limit) {  // false for NaN: an unresolved ray is check_leaks'
-      query.contacts.push_back(facet_contact(hold_facet, hold_point, centre, radius));
-    }
-    return;
-  }
-  remove_duplicate_contacts(query);
-}
-
-MembraneContact Membrane::facet_contact(std::uint32_t t, const geometry::TriangleClosestPoint& q,
-                                        const Vec3& centre, double radius) const {
+// Inline: called per touching facet in the membrane's hot loop.
+inline MembraneContact Membrane::facet_contact(std::uint32_t t,
+                                               const geometry::TriangleClosestPoint& q,
+                                               const Vec3& centre, double radius) const {
   const TriangleNodes& tri = triangles_[t];
   const Vec3 outward = geometry::triangle_normal(nodes_[tri[0]], nodes_[tri[1]], nodes_[tri[2]]);
   const double distance = std::sqrt(q.distance_squared);
@@ -758,6 +703,135 @@ MembraneContact Membrane::facet_contact(std::uint32_t t, const geometry::Triangl
     contact.overlap = radius;
   }
   return contact;
+}
+
+void Membrane::contacts_among(const Vec3& centre, double radius,
+                              std::span<const std::uint32_t> facets,
+                              MembraneContactQuery& query) const {
+  contacts_among(centre, radius, facets, facets, query);
+}
+
+void Membrane::contacts_among(const Vec3& centre, double radius,
+                              std::span<const std::uint32_t> facets,
+                              std::span<const std::uint32_t> hold_facets,
+                              MembraneContactQuery& query) const {
+  query.contacts.clear();
+  // Most spheres near the membrane do not touch it: if the sphere's farthest point
+  // from the axis is nearer than every facet, none can touch it (nor hold it: a
+  // centre outside is farther from the axis than the facet it went through).
+  // Exact (the margin of 1e-9 r only keeps rounding from deciding).
+  double nearest = std::numeric_limits<double>::infinity();
+  for (std::uint32_t t : facets) {
+    nearest = std::min(nearest, facet_axis_distance_[t]);
+  }
+  for (std::uint32_t t : hold_facets) {
+    nearest = std::min(nearest, facet_axis_distance_[t]);
+  }
+  if (std::sqrt(centre.x * centre.x + centre.y * centre.y) + radius * (1 + 1e-9) < nearest) {
+    return;
+  }
+  for (std::uint32_t t : facets) {
+    const Vec3 to_centre = centre - facet_centre_[t];
+    const double reach = radius + facet_radius_[t];
+    if (dot(to_centre, to_centre) >= reach * reach) {
+      continue;  // beyond the facet's bounding sphere
+    }
+    const TriangleNodes& tri = triangles_[t];
+    const Vec3& a = nodes_[tri[0]];
+    const Vec3& b = nodes_[tri[1]];
+    const Vec3& c = nodes_[tri[2]];
+    // Inside and farther than the radius from the facet's plane: no contact
+    // (the distance to the triangle is at least that to its plane). Exact,
+    // and it spares most closest-point searches.
+    const Vec3 n = cross(b - a, c - a);  // outward, |n| = twice the area
+    const double height = dot(centre - a, n);
+    if (height < 0 && height * height >= radius * radius * dot(n, n)) {
+      continue;
+    }
+    const geometry::TriangleClosestPoint q = geometry::closest_point_on_triangle(centre, a, b, c);
+    if (q.distance_squared < radius * radius) {
+      query.contacts.push_back(facet_contact(t, q, centre, radius));
+    }
+  }
+  if (query.contacts.empty() && settings_.hold_depth > 0 && !hold_facets.empty()) {
+    hold_contact(centre, radius, hold_facets, query);
+    return;
+  }
+  if (query.contacts.size() > 1) {
+    remove_duplicate_contacts(query);
+  }
+}
+
+void Membrane::hold_contact(const Vec3& centre, double radius,
+                            std::span<const std::uint32_t> facets,
+                            MembraneContactQuery& query) const {
+  // Holding (see the header): the nearest facet whose plane the centre is
+  // beyond, within radius + hold_depth; on a tie (a shared edge or node) the
+  // lowest-numbered one, whatever the order of the lists.
+  const double outer = radius + settings_.hold_depth;
+  double best2 = outer * outer;
+  std::uint32_t best = 0;
+  geometry::TriangleClosestPoint best_point;
+  bool found = false;
+  auto consider = [&](std::uint32_t t) {
+    const Vec3 to_centre = centre - facet_centre_[t];
+    const double reach = outer + facet_radius_[t];
+    if (dot(to_centre, to_centre) >= reach * reach) {
+      return;
+    }
+    const TriangleNodes& tri = triangles_[t];
+    const Vec3& a = nodes_[tri[0]];
+    const Vec3& b = nodes_[tri[1]];
+    const Vec3& c = nodes_[tri[2]];
+    if (!(dot(centre - a, cross(b - a, c - a)) > 0)) {
+      return;  // not beyond its plane: this facet does not hold it
+    }
+    const geometry::TriangleClosestPoint q = geometry::closest_point_on_triangle(centre, a, b, c);
+    if (q.distance_squared < best2 || (found && q.distance_squared == best2 && t < best)) {
+      best2 = q.distance_squared;
+      best = t;
+      best_point = q;
+      found = true;
+    }
+  };
+  for (std::uint32_t t : facets) {
+    consider(t);
+  }
+  if (!found || !(centre.z > z_lo_ && centre.z < z_hi_)) {
+    return;  // beyond a platen: the platen pushes it
+  }
+  // Outside the surface. Over the facet's face it is (beyond the plane, and
+  // the foot of the perpendicular on the facet). Over an edge or a node, the
+  // leak test's rule decides: a centre inside the cell in a valley of the
+  // membrane is beyond the plane of the facet on the valley's far side, whose
+  // nearest point is the valley's edge; it is not pushed.
+  if (best_point.feature != geometry::TriangleFeature::face) {
+    if (geometry::is_edge(best_point.feature)) {
+      // Over an edge, first the facet across it: a centre behind its plane is
+      // in the valley's shadow (on a ridge, a centre beyond one facet whose
+      // nearest point is the shared edge is beyond both), so inside, and the
+      // ray (the costlier test) is spared for most such spheres.
+      const TriangleNodes& tri = triangles_[best];
+      const int e = geometry::feature_index(best_point.feature);
+      const std::uint32_t u = tri[e];
+      const std::uint32_t v = tri[(e + 1) % 3];
+      for (const std::uint32_t o : node_triangles(u)) {
+        const TriangleNodes& other = triangles_[o];
+        if (o != best && (other[0] == v || other[1] == v || other[2] == v)) {
+          const Vec3& a = nodes_[other[0]];
+          if (!(dot(centre - a, cross(nodes_[other[1]] - a, nodes_[other[2]] - a)) > 0)) {
+            return;
+          }
+          break;
+        }
+      }
+    }
+    const double limit = surface_radius(angle_of(centre.x, centre.y), centre.z);
+    if (!(axis_distance(centre) > limit)) {  // NaN (an unresolved ray): check_leaks'
+      return;
+    }
+  }
+  query.contacts.push_back(facet_contact(best, best_point, centre, radius));
 }
 
 void Membrane::remove_duplicate_contacts(MembraneContactQuery& query) const {

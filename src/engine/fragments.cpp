@@ -374,7 +374,13 @@ void Simulation::split_spheres_in_place(std::span<const SphereBreak> breaks, con
       }
       w.touching.push_back(0);
     }
-    // Membrane candidates (ascending slots: n goes last).
+    // Membrane candidates (ascending slots: n goes last). With a hold depth the
+    // lists are rebuilt at the next step instead: the facets that may hold a
+    // fragment nearer the membrane than its parent's centre need not be among
+    // the parent's (the same contacts either way, docs/membrane.md).
+    if (membrane_ && membrane_candidates_valid_ && membrane_->hold_depth() > 0) {
+      membrane_candidates_valid_ = false;
+    }
     if (membrane_ && membrane_candidates_valid_) {
       const auto it = std::lower_bound(membrane_candidates_.begin(), membrane_candidates_.end(), s);
       if (it != membrane_candidates_.end() && *it == s) {
@@ -388,6 +394,7 @@ void Simulation::split_spheres_in_place(std::span<const SphereBreak> breaks, con
           membrane_facets_.push_back(facet);
         }
         membrane_facet_begin_.push_back(static_cast<std::uint32_t>(membrane_facets_.size()));
+        membrane_hold_begin_.push_back(static_cast<std::uint32_t>(membrane_hold_facets_.size()));
       }
     }
   }

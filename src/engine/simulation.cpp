@@ -998,16 +998,21 @@ void Simulation::membrane_forces() {
     membrane_candidates_.clear();
     membrane_facet_begin_.assign(1, 0);
     membrane_facets_.clear();
+    membrane_hold_begin_.assign(1, 0);
+    membrane_hold_facets_.clear();
     boundary::MembraneContactQuery query;
     for (std::size_t i = 0; i < p.size(); ++i) {
       const std::size_t before = membrane_facets_.size();
+      const std::size_t hold_before = membrane_hold_facets_.size();
       // A sphere with its own half skin h_i moves up to 2 h_i (not one skin)
       // between two builds of this list that share one neighbour rebuild.
       const double reach = half_skin_.empty() ? 2 * skin : 2 * half_skin_[i] + skin;
-      m.candidate_facets({p.x[i], p.y[i], p.z[i]}, p.radius[i] + reach, query, membrane_facets_);
-      if (membrane_facets_.size() > before) {
+      m.candidate_facets({p.x[i], p.y[i], p.z[i]}, p.radius[i] + reach, query, membrane_facets_,
+                         reach, &membrane_hold_facets_);
+      if (membrane_facets_.size() > before || membrane_hold_facets_.size() > hold_before) {
         membrane_candidates_.push_back(static_cast<std::uint32_t>(i));
         membrane_facet_begin_.push_back(static_cast<std::uint32_t>(membrane_facets_.size()));
+        membrane_hold_begin_.push_back(static_cast<std::uint32_t>(membrane_hold_facets_.size()));
       }
     }
     membrane_candidates_valid_ = true;
@@ -1027,8 +1032,16 @@ void Simulation::membrane_forces() {
       const Vec3 centre{p.x[i], p.y[i], p.z[i]};
       const auto first = static_cast<std::size_t>(membrane_facet_begin_[static_cast<std::size_t>(k)]);
       const auto last = static_cast<std::size_t>(membrane_facet_begin_[static_cast<std::size_t>(k) + 1]);
-      m.contacts_among(centre, p.radius[i],
-                       std::span<const std::uint32_t>(membrane_facets_.data() + first, last - first), query);
+      const auto hold_first =
+          static_cast<std::size_t>(membrane_hold_begin_[static_cast<std::size_t>(k)]);
+      const auto hold_last =
+          static_cast<std::size_t>(membrane_hold_begin_[static_cast<std::size_t>(k) + 1]);
+      m.contacts_among(
+          centre, p.radius[i],
+          std::span<const std::uint32_t>(membrane_facets_.data() + first, last - first),
+          std::span<const std::uint32_t>(membrane_hold_facets_.data() + hold_first,
+                                         hold_last - hold_first),
+          query);
       for (const auto& c : query.contacts) {
         const Vec3 v_sphere{p.vx[i], p.vy[i], p.vz[i]};
         const Vec3 v_surface = m.point_velocity(c.triangle, c.weights);

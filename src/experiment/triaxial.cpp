@@ -126,11 +126,7 @@ engine::SimulationSettings cell_simulation(const io::RunConfig& config, double f
   c.membrane.confining_pressure = first_stress;
   c.membrane.max_speed = t.membrane_max_speed;
   c.membrane.relaxation = t.membrane_relaxation;
-  // A quarter of a facet's width unless given: deep enough for the fines a coarse
-  // grain squeezes through (docs/membrane.md, "Holding fines"), and a centre that
-  // deep is still unambiguously over its nearest facet.
-  c.membrane.hold_depth =
-      t.membrane_hold_depth.value_or(0.25 * 2 * std::numbers::pi * t.radius / t.n_around);
+  c.membrane.hold_depth = membrane_hold_depth(config);
   c.membrane.source = config.source.string() + " [cell]";
   c.bottom_wall = 0;
   c.top_wall = 1;
@@ -1164,6 +1160,18 @@ RestoredRun restore_run(const io::RunConfig& config, const fs::path& restart,
 }
 
 }  // namespace
+
+double membrane_hold_depth(const io::RunConfig& config) {
+  const auto& t = *config.triaxial;
+  // Unless given: under ball_series, a quarter of a facet's width, deep enough
+  // for the fines a coarse grain squeezes through (126 um seen) and a centre
+  // that deep is still over its nearest facet; under the deformability scaling
+  // no fine is squeezed through, and the hold would cost ~12 % of a crushing
+  // step (docs/benchmarks.md): none.
+  const bool squeezes_fines = config.simulation.contact.stiffness_scaling == "ball_series";
+  return t.membrane_hold_depth.value_or(
+      squeezes_fines ? 0.25 * 2 * std::numbers::pi * t.radius / t.n_around : 0.0);
+}
 
 double corrected_membrane_pressure(double measured, double target, double pressure,
                                    double servo_error) {

@@ -9,6 +9,7 @@
 #include <csignal>
 #include <filesystem>
 #include <map>
+#include <numbers>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -207,6 +208,33 @@ TEST(Triaxial, BadConfigsAreRefusedBeforeAnyWork) {
              {"protocol.end_stress", "above start_stress"});
   expect_bad("unknown", config("start_stress = 1e5\nend_stress = 1e6\nstages = 2\nspeed = 3\n"),
              {"protocol.speed", "start_stress"});
+}
+
+TEST(Triaxial, TheMembraneHoldsFinesByDefaultOnlyUnderBallSeries) {
+  // docs/membrane.md, "Holding fines": a quarter of the facet width (2 pi
+  // 5 mm / 20 / 4 = 0.393 mm) under ball_series, where coarse grains squeeze
+  // fines through the membrane; 0 under the default scaling; the key wins.
+  const fs::path dir = fresh("hold_default");
+  const std::string base = config("start_stress = 1e5\nend_stress = 1e6\nstages = 2\n", 0.5, 0.2);
+  auto hold = [&](const std::string& text) {
+    crushdem::test::write_text(dir / "config.toml", text);
+    return crushdem::experiment::membrane_hold_depth(
+        crushdem::io::read_run_config(dir / "config.toml"));
+  };
+  auto replaced = [](std::string text, const std::string& from, const std::string& to) {
+    text.replace(text.find(from), from.size(), to);
+    return text;
+  };
+  const std::string linear =
+      replaced(base, "law = \"hertz_mindlin\"\nshear_modulus = 28e9\npoisson_ratio = 0.25",
+               "law = \"linear\"\neffective_modulus = 5e9\nstiffness_ratio = 1.0");
+  const std::string series = replaced(linear, "stiffness_ratio = 1.0",
+                                      "stiffness_ratio = 1.0\nstiffness_scaling = \"ball_series\"");
+  EXPECT_EQ(hold(base), 0.0);
+  EXPECT_EQ(hold(linear), 0.0);
+  EXPECT_NEAR(hold(series), 0.25 * 2 * std::numbers::pi * 0.005 / 20, 1e-15);
+  EXPECT_EQ(hold(replaced(series, "n_rings = 11", "n_rings = 11\nmembrane_hold_depth = 2e-4")),
+            2e-4);
 }
 
 // Three stages after the preparation, each leg capped at 8000 steps (they end

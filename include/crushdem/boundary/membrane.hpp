@@ -234,14 +234,23 @@ class Membrane {
   // `radius` to the centre (with radius = the sphere's radius plus a margin,
   // a superset of the facets the sphere overlaps while neither moves more
   // than the margin), and with hold_depth h > 0 also every facet within
-  // radius + h whose plane the centre is less than `radius` inside of (the
-  // facets that may hold it);
+  // radius + h whose plane the centre is less than `margin` inside of (the
+  // facets that may hold it; margin: the list's margin, radius minus the
+  // sphere's radius; negative or above radius: radius, always safe);
   // contacts_among finds the contacts among the given facets only, with the
   // same results and order as find_contacts when they include every facet
   // the sphere overlaps.
+  // With hold_out, the facets that may hold the sphere go there instead (also
+  // those in `out`): a second list that the second contacts_among reads only
+  // for a sphere that touches no facet, and that is empty for most spheres.
   void candidate_facets(const Vec3& centre, double radius, MembraneContactQuery& query,
-                        std::vector<std::uint32_t>& out) const;
+                        std::vector<std::uint32_t>& out, double margin = -1,
+                        std::vector<std::uint32_t>* hold_out = nullptr) const;
   void contacts_among(const Vec3& centre, double radius, std::span<const std::uint32_t> facets,
+                      MembraneContactQuery& query) const;
+  // The same with the facets that may hold the sphere listed apart.
+  void contacts_among(const Vec3& centre, double radius, std::span<const std::uint32_t> facets,
+                      std::span<const std::uint32_t> hold_facets,
                       MembraneContactQuery& query) const;
   // Velocity [m/s] of the membrane point at barycentric weights w on facet t.
   [[nodiscard]] Vec3 point_velocity(std::uint32_t t, const std::array<double, 3>& w) const;
@@ -288,7 +297,7 @@ class Membrane {
   void update_facet_bounds();
   [[nodiscard]] bool lookup_is_stale() const;
   [[nodiscard]] std::size_t bin_of(double theta, double z) const;
-  [[nodiscard]] double ray_hit(std::size_t t, double theta, double z) const;
+  [[nodiscard]] double ray_hit(std::size_t t, const Vec3& dir, double z) const;
 
   MembraneSettings settings_;
   int n_around_ = 0;
@@ -320,6 +329,10 @@ class Membrane {
                                               const geometry::TriangleClosestPoint& q,
                                               const Vec3& centre, double radius) const;
   void remove_duplicate_contacts(MembraneContactQuery& query) const;
+  // The one contact by which the membrane holds a sphere that touches no facet
+  // (see Holding above), among both lists, if any.
+  void hold_contact(const Vec3& centre, double radius, std::span<const std::uint32_t> facets,
+                    MembraneContactQuery& query) const;
   double inner_radius_bound_ = 0;       // [m] min of bin_min_radius_: nearer spheres are inside
   std::vector<double> row_min_radius_;  // [m] the same per row of bins (z band)
   double lookup_z_lo_ = 0;              // [m] bottom of the bin grid (z_lo at the rebuild)

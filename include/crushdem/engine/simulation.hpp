@@ -326,6 +326,8 @@ private:
   std::vector<std::uint32_t> membrane_candidates_;  // slots within the skin of the membrane
   std::vector<std::uint32_t> membrane_facet_begin_;  // CSR: candidate k's facets ...
   std::vector<std::uint32_t> membrane_facets_;       // ... membrane_facets_[begin[k], begin[k+1])
+  std::vector<std::uint32_t> membrane_hold_begin_;   // CSR: the facets that may only hold
+  std::vector<std::uint32_t> membrane_hold_facets_;  // candidate k (Membrane::candidate_facets)
   bool membrane_candidates_valid_ = false;
   double membrane_travel_ = 0;  // [m] bound on any node's travel since the candidates were built
   CellState cell_state_;

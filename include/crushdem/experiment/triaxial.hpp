@@ -63,6 +63,12 @@ double corrected_membrane_pressure(double measured, double target, double pressu
 // `config` must hold triaxial settings.
 double crushing_skin(const io::RunConfig& config);
 
+// The membrane's hold depth [m] of a [cell] config (docs/membrane.md,
+// "Holding fines"): cell.membrane_hold_depth if given; else under
+// contact.stiffness_scaling = "ball_series" a quarter of the facet width
+// 2 pi R / n_around, and 0 under the deformability scaling.
+[[nodiscard]] double membrane_hold_depth(const io::RunConfig& config);
+
 // The simulation of a triaxial run at one of its checkpoints, exactly as a
 // restart restores it (crushdem bench-checkpoint times the engine on it). An
 // InputError if the checkpoint is another run's (physics hash, timestep).

@@ -75,8 +75,8 @@ struct TriaxialSettings {
   double platen_max_speed = 0.05;    // [m/s] > 0
   double membrane_relaxation = 0.5;  // [-] (0, 1]
   double platen_relaxation = 0.3;    // [-] (0, 1]
-  // [m] >= 0, Membrane's hold_depth; unset: a quarter of the membrane's facet
-  // width 2 pi R / n_around (membrane_hold_depth() below)
+  // [m] >= 0, Membrane's hold_depth; unset: under ball_series a quarter of the
+  // membrane's facet width 2 pi R / n_around, otherwise 0 (experiment::cell_simulation)
   std::optional<double> membrane_hold_depth;
   // [sample] random positions and orientations without overlap (docs/samples.md)
   std::vector<std::filesystem::path> shapes;  // shape files; empty: spheres
