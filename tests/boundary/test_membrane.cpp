@@ -694,6 +694,16 @@ TEST(Membrane, ACentreThroughAnEdgeOrANodeIsPushedBackIn) {
   }
 }
 
+// The leaks found are exactly `expected` (particle index, kind), in order.
+void expect_leaks(const std::vector<Leak>& leaks,
+                  const std::vector<std::pair<std::size_t, LeakKind>>& expected) {
+  ASSERT_EQ(leaks.size(), expected.size());
+  for (std::size_t k = 0; k < leaks.size(); ++k) {
+    EXPECT_EQ(leaks[k].particle, expected[k].first) << "leak " << k;
+    EXPECT_EQ(leaks[k].kind, expected[k].second) << "leak " << k;
+  }
+}
+
 TEST(Membrane, ALeakIsACentreBeyondTheCellByMoreThanItsSlack) {
   // The engine's leak check gives each sphere's radius as the slack: a centre
   // that went through by less still touches the surface (one-sided contacts
@@ -708,14 +718,9 @@ TEST(Membrane, ALeakIsACentreBeyondTheCellByMoreThanItsSlack) {
                                  0.09 + 1.5 * r,      -0.01 - 0.5 * r,     -0.01 - 1.5 * r};
   const std::vector<double> slack(x.size(), r);
   EXPECT_EQ(m.find_leaks(x, y, z).size(), 6u);  // strict: every one is outside
-  const std::vector<Leak> leaks = m.find_leaks(x, y, z, slack);
-  ASSERT_EQ(leaks.size(), 3u);
-  EXPECT_EQ(leaks[0].particle, 1u);
-  EXPECT_EQ(leaks[0].kind, LeakKind::outside_membrane);
-  EXPECT_EQ(leaks[1].particle, 3u);
-  EXPECT_EQ(leaks[1].kind, LeakKind::above_top_platen);
-  EXPECT_EQ(leaks[2].particle, 5u);
-  EXPECT_EQ(leaks[2].kind, LeakKind::below_bottom_platen);
+  expect_leaks(m.find_leaks(x, y, z, slack), {{1, LeakKind::outside_membrane},
+                                              {3, LeakKind::above_top_platen},
+                                              {5, LeakKind::below_bottom_platen}});
 }
 
 TEST(Membrane, ACentreThroughByMoreThanItsRadiusIsHeldByItsNearestFacet) {
@@ -769,12 +774,8 @@ TEST(Membrane, ACentreThroughByMoreThanItsRadiusIsHeldByItsNearestFacet) {
   const std::vector<double> slack(x.size(), r);
   const std::vector<Leak> strict = m0.find_leaks(x, y, z, slack);
   ASSERT_EQ(strict.size(), 4u);
-  const std::vector<Leak> leaks = m.find_leaks(x, y, z, slack);
-  ASSERT_EQ(leaks.size(), 2u);
-  EXPECT_EQ(leaks[0].particle, 1u);
-  EXPECT_EQ(leaks[0].kind, LeakKind::outside_membrane);
-  EXPECT_EQ(leaks[1].particle, 3u);
-  EXPECT_EQ(leaks[1].kind, LeakKind::above_top_platen);
+  expect_leaks(m.find_leaks(x, y, z, slack),
+               {{1, LeakKind::outside_membrane}, {3, LeakKind::above_top_platen}});
 }
 
 TEST(Membrane, HoldingChangesNoContactAndPushesOnlyCentresOutsideTheSurface) {
