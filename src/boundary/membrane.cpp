@@ -768,23 +768,26 @@ void Membrane::hold_contact(const Vec3& centre, double radius,
   // Holding (see the header): the nearest facet whose plane the centre is
   // beyond, within radius + hold_depth; on a tie (a shared edge or node) the
   // lowest-numbered one, whatever the order of the lists.
+  if (!(centre.z > z_lo_ && centre.z < z_hi_)) {
+    return;  // beyond a platen: the platen pushes it
+  }
   const double outer = radius + settings_.hold_depth;
   double best2 = outer * outer;
   std::uint32_t best = 0;
   geometry::TriangleClosestPoint best_point;
   bool found = false;
-  auto consider = [&](std::uint32_t t) {
+  for (const std::uint32_t t : facets) {
     const Vec3 to_centre = centre - facet_centre_[t];
     const double reach = outer + facet_radius_[t];
     if (dot(to_centre, to_centre) >= reach * reach) {
-      return;
+      continue;
     }
     const TriangleNodes& tri = triangles_[t];
     const Vec3& a = nodes_[tri[0]];
     const Vec3& b = nodes_[tri[1]];
     const Vec3& c = nodes_[tri[2]];
     if (!(dot(centre - a, cross(b - a, c - a)) > 0)) {
-      return;  // not beyond its plane: this facet does not hold it
+      continue;  // not beyond its plane: this facet does not hold it
     }
     const geometry::TriangleClosestPoint q = geometry::closest_point_on_triangle(centre, a, b, c);
     if (q.distance_squared < best2 || (found && q.distance_squared == best2 && t < best)) {
@@ -793,12 +796,9 @@ void Membrane::hold_contact(const Vec3& centre, double radius,
       best_point = q;
       found = true;
     }
-  };
-  for (std::uint32_t t : facets) {
-    consider(t);
   }
-  if (!found || !(centre.z > z_lo_ && centre.z < z_hi_)) {
-    return;  // beyond a platen: the platen pushes it
+  if (!found) {
+    return;
   }
   // Outside the surface. Over the facet's face it is (beyond the plane, and
   // the foot of the perpendicular on the facet). Over an edge or a node, the

@@ -56,6 +56,12 @@ std::string config(const std::string& protocol, double friction = 0.5, double sp
          "[output]\nprogress_interval = 0\n";
 }
 
+// `text` with the first `from` replaced by `to`.
+std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  text.replace(text.find(from), from.size(), to);
+  return text;
+}
+
 // Runs `text` into dir/out; restart: a checkpoint to continue from.
 crushdem::experiment::RunResult run(const fs::path& dir, const std::string& text,
                                     const fs::path& restart = {}, bool resume = false) {
@@ -220,10 +226,6 @@ TEST(Triaxial, TheMembraneHoldsFinesByDefaultOnlyUnderBallSeries) {
     crushdem::test::write_text(dir / "config.toml", text);
     return crushdem::experiment::membrane_hold_depth(
         crushdem::io::read_run_config(dir / "config.toml"));
-  };
-  auto replaced = [](std::string text, const std::string& from, const std::string& to) {
-    text.replace(text.find(from), from.size(), to);
-    return text;
   };
   const std::string linear =
       replaced(base, "law = \"hertz_mindlin\"\nshear_modulus = 28e9\npoisson_ratio = 0.25",
@@ -393,9 +395,7 @@ TEST(Triaxial, RefusesACheckpointOfOtherPhysics) {
   const fs::path checkpoint = dir / "whole/out/checkpoints/stage-000.ckpt";
   ASSERT_TRUE(fs::exists(checkpoint));
   auto changed = [&](const std::string& from, const std::string& to) {
-    std::string t = text;
-    t.replace(t.find(from), from.size(), to);
-    return t;
+    return replaced(text, from, to);
   };
   std::string other_friction = restart_config(0.4);
   other_friction.replace(other_friction.find("stresses = [1e5, 3e5, 1e6]"), 26, "stresses = [1e5]");

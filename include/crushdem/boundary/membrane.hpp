@@ -330,7 +330,7 @@ class Membrane {
                                               const Vec3& centre, double radius) const;
   void remove_duplicate_contacts(MembraneContactQuery& query) const;
   // The one contact by which the membrane holds a sphere that touches no facet
-  // (see Holding above), among both lists, if any.
+  // (see Holding above), from the facets that may hold it, if any.
   void hold_contact(const Vec3& centre, double radius, std::span<const std::uint32_t> facets,
                     MembraneContactQuery& query) const;
   double inner_radius_bound_ = 0;       // [m] min of bin_min_radius_: nearer spheres are inside
