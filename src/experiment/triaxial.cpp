@@ -1596,6 +1596,9 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
       }
       state.within.steps = 0;  // within.volume stays: the next leg's reference
       state.within.e_before_breaks = std::numeric_limits<double>::quiet_NaN();
+      // The seconds a restart read from the .wall file are this leg's alone:
+      // the next leg's clock starts at 0, not at them.
+      state.within.wall_before = 0;
       ++state.leg;
       if (leg == 0) {
         state.preparation_steps = s.steps;

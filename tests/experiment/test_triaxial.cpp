@@ -12,6 +12,7 @@
 #include <numbers>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "../test_temp.hpp"
@@ -343,6 +344,48 @@ TEST(Triaxial, RestartsFromCheckpointsContinueIdentically) {
   const auto b = run(dir / "from_preparation", text, within.front());
   EXPECT_EQ(b.state_hash, whole.state_hash);
   expect_same_run(dir / "whole/out", dir / "from_preparation/out");
+
+  // A restart within a leg adds the seconds of its .wall file to that leg's row
+  // and to no later leg's: from within the preparation (stage 0's row, which
+  // adds the preparation's time), within stage 0 and within stage 1. Each later
+  // row is as long as the whole run's (until this was fixed, every later leg of
+  // a resumed run counted the restored seconds again: clump B's record).
+  const States whole_walls = read_states(dir / "whole/out/states.csv");
+  auto last_within = [&](const std::string& prefix) {
+    fs::path last;
+    for (const auto& w : within) {
+      if (w.filename().string().rfind(prefix, 0) == 0) {
+        last = w;
+      }
+    }
+    return last;
+  };
+  const std::vector<std::pair<fs::path, std::size_t>> restarts = {
+      {within.front(), 0},
+      {last_within("stage-000-step-"), 0},
+      {last_within("stage-001-step-"), 1}};
+  ASSERT_NE(
+      crushdem::io::read_checkpoint(restarts[1].first).attachments.at("triaxial").find("leg 1\n"),
+      std::string::npos)
+      << restarts[1].first << " is not within stage 0's leg";
+  for (std::size_t k = 0; k < restarts.size(); ++k) {
+    const auto& [from, stage] = restarts[k];
+    ASSERT_FALSE(from.empty());
+    const std::string wall = read_text(from.string() + ".wall");
+    crushdem::test::write_text(from.string() + ".wall",
+                               "leg_wall_s 1000.5\npreparation_wall_s 7\n");
+    const fs::path into = dir / ("wall_within_" + std::to_string(k));
+    fs::create_directories(into);
+    run(into, text, from);
+    crushdem::test::write_text(from.string() + ".wall", wall);
+    const States resumed = read_states(into / "out/states.csv");
+    EXPECT_GE(resumed.at(stage, "wall_s"), 1000.5) << from;
+    EXPECT_LT(resumed.at(stage, "wall_s"), 1000.5 + whole_walls.at(stage, "wall_s") + 60) << from;
+    for (std::size_t later = stage + 1; later <= 2; ++later) {
+      EXPECT_LT(resumed.at(later, "wall_s"), whole_walls.at(later, "wall_s") + 60)
+          << from << ", stage " << later;
+    }
+  }
 
   // --resume after an interruption in stage 2: the newest checkpoint left is
   // the last one within stage 2; earlier rows keep their wall times.
