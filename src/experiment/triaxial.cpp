@@ -1594,11 +1594,10 @@ TriaxialResult run_triaxial(const RunOptions& options, const io::RunConfig& conf
                             s.particles, s.steps, s.wall_s);
         log->flush();
       }
-      state.within.steps = 0;  // within.volume stays: the next leg's reference
-      state.within.e_before_breaks = std::numeric_limits<double>::quiet_NaN();
-      // The seconds a restart read from the .wall file are this leg's alone:
-      // the next leg's clock starts at 0, not at them.
-      state.within.wall_before = 0;
+      // The next leg starts from a fresh progress but for the volume (its
+      // reference): no steps, no e before breaks, and its clock at 0, not at the
+      // seconds a restart read from this leg's .wall file.
+      state.within = StageProgress{.volume = state.within.volume};
       ++state.leg;
       if (leg == 0) {
         state.preparation_steps = s.steps;
